@@ -12,6 +12,7 @@ from .l1 import (
     L1State,
     design,
     lyapunov_value,
+    true_sigma,
 )
 
 __all__ = [
@@ -32,4 +33,5 @@ __all__ = [
     "position_pd",
     "rate_reference",
     "thrust_and_attitude",
+    "true_sigma",
 ]

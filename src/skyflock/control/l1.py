@@ -195,17 +195,27 @@ class BaselineRateController:
 
 
 def lyapunov_value(
-    d: L1Design, state: L1State, rates: Array, theta_true: Array, sigma_true: Array
+    d: L1Design, x_tilde: Array, theta_hat: Array, sigma_hat: Array,
+    theta_true: Array, sigma_true: Array,
 ) -> Array:
-    """V of eq. (14) per vehicle at the time of ``rates``.
-
-    x~ = xhat - x uses the predictor's current prediction for this instant;
+    """V of eq. (14) per vehicle (rows of (N, 3)):
     V = x~^T P x~ + (|thetahat - theta|^2 + |sigmahat - sigma|^2) / Gamma.
+
+    Pass the prediction error and the estimates of the same instant: the
+    ``x_tilde`` an update returns goes with the estimates it started from.
     """
-    xt = state.x_hat - rates
-    th = state.theta_hat - theta_true
-    sg = state.sigma_hat - sigma_true
-    quad = np.einsum("ij,jk,ik->i", xt, d.p, xt)
+    th = theta_hat - theta_true
+    sg = sigma_hat - sigma_true
+    quad = np.einsum("ij,jk,ik->i", x_tilde, d.p, x_tilde)
     return quad + (np.einsum("ij,ij->i", th, th) + np.einsum("ij,ij->i", sg, sg)) / (
         d.params.adaptation_rate
     )
+
+
+def true_sigma(d: L1Design, rates_dot: Array, applied: Array) -> Array:
+    """The uncertainty sigma(t) the simulator knows, taking theta = 0.
+
+    With tau = I_M A_m x + u_ad, eq. (11) reads x_dot = A_m x + omega u_ad + sigma,
+    so sigma = x_dot - A_m x - omega (tau - I_M A_m x) = x_dot - omega tau.
+    """
+    return rates_dot - d.omega * applied

@@ -18,7 +18,6 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .params import QuadrotorParams
-from .rotations import body_z_axis, euler_rates
 
 Array = NDArray[np.float64]
 
@@ -84,27 +83,35 @@ def derivative(state: Array, inputs: RotorInputs, params: QuadrotorParams, inert
 
     ``inertia`` is the true diagonal inertia per vehicle, shape (N, 3): the
     simulator may make it differ from the model the controller knows.
+    Written component by component: this is the innermost hot path.
     """
-    vel = state[:, VEL]
-    rates = state[:, RATES]
     out = np.empty_like(state)
-    out[:, POS] = vel
-    # eq. (1): -g e3 + J1 [0 0 u/m] - (k_t/m) eta1_dot
-    acc = body_z_axis(state[:, EULER]) * (inputs.thrust / params.mass)[:, None]
-    acc -= (params.drag_translational / params.mass) * vel
-    acc[:, 2] -= params.gravity
-    out[:, VEL] = acc
-    out[:, EULER] = euler_rates(state[:, EULER], rates)
-    # eq. (5): I^-1 (-(v2 x I v2) - I_R (v2 x z_e) Omega - k_r v2 + tau)
-    gyro = np.cross(rates, inertia * rates)
-    v2_cross_ze = np.stack((rates[:, 1], -rates[:, 0], np.zeros(len(rates))), axis=1)
-    moment = (
-        -gyro
-        - params.rotor_inertia * v2_cross_ze * inputs.omega_sum[:, None]
-        - params.drag_rotational * rates
-        + inputs.torque
-    )
-    out[:, RATES] = moment / inertia
+    vx, vy, vz = state[:, 3], state[:, 4], state[:, 5]
+    phi, theta, psi = state[:, 6], state[:, 7], state[:, 8]
+    p, q, r = state[:, 9], state[:, 10], state[:, 11]
+    cf, sf = np.cos(phi), np.sin(phi)
+    ct, st = np.cos(theta), np.sin(theta)
+    cp, sp = np.cos(psi), np.sin(psi)
+    out[:, 0:3] = state[:, 3:6]
+    # eq. (1): -g e3 + J1 [0 0 u/m] - (k_t/m) eta1_dot, J1 e3 = third column of eq. (2)
+    a = inputs.thrust / params.mass
+    kt = params.drag_translational / params.mass
+    out[:, 3] = (sp * sf + cp * cf * st) * a - kt * vx
+    out[:, 4] = (-cp * sf + sp * cf * st) * a - kt * vy
+    out[:, 5] = cf * ct * a - kt * vz - params.gravity
+    # Euler kinematics eta2_dot = W(eta2) v2
+    tt = st / ct
+    out[:, 6] = p + sf * tt * q + cf * tt * r
+    out[:, 7] = cf * q - sf * r
+    out[:, 8] = (sf * q + cf * r) / ct
+    # eq. (5): I^-1 (-(v2 x I v2) - I_R (v2 x z_e) Omega - k_r v2 + tau), v2 x z_e = (q, -p, 0)
+    ix, iy, iz = inertia[:, 0], inertia[:, 1], inertia[:, 2]
+    tau = inputs.torque
+    gyro_r = params.rotor_inertia * inputs.omega_sum
+    kr = params.drag_rotational
+    out[:, 9] = (-(iz - iy) * q * r - gyro_r * q - kr * p + tau[:, 0]) / ix
+    out[:, 10] = (-(ix - iz) * r * p + gyro_r * p - kr * q + tau[:, 1]) / iy
+    out[:, 11] = (-(iy - ix) * p * q - kr * r + tau[:, 2]) / iz
     return out
 
 

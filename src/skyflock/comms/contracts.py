@@ -1,0 +1,51 @@
+"""Contract of the comms role: how vehicles learn each other's states.
+
+Every ``comm`` tick the simulator hands the transport a :class:`SwarmSnapshot`
+(what each vehicle would publish) and gets back a :class:`SwarmView`: what
+each follower's readers have delivered. Controllers only ever see the view.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class SwarmSnapshot:
+    """What every vehicle publishes; index 0 is the leader. Arrays (N, ...)."""
+
+    stamp: float  # [s] time of the tick (sim time in lockstep, wall time in real time)
+    position: Array  # (N, 3) [m] world
+    velocity: Array  # (N, 3) [m/s] world
+    acceleration: Array  # (N, 3) [m/s^2] commanded acceleration of the position loop
+    euler: Array  # (N, 3) [rad] roll, pitch, yaw
+    rates: Array  # (N, 3) [rad/s] body
+    mode: NDArray[np.int8]  # (N,) see sim.modes
+
+
+@dataclass(frozen=True)
+class SwarmView:
+    """What the followers know after a tick. F = number of followers."""
+
+    leader_position: Array  # (F, 3) last leader position each follower received
+    leader_velocity: Array  # (F, 3)
+    leader_acceleration: Array  # (F, 3)
+    leader_age: Array  # (F,) [s] tick time minus the stamp of that sample
+    leader_fresh: NDArray[np.bool_]  # (F,) a sample arrived in time
+    peer_position: Array  # (F, 3) follower positions as the followers know them
+
+
+class Transport(Protocol):
+    """Moves snapshots to views; ``ideal`` is direct, later ones go over DDS."""
+
+    name: str
+
+    def exchange(self, snapshot: SwarmSnapshot) -> SwarmView: ...
+
+    def close(self) -> None: ...

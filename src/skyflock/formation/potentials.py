@@ -1,0 +1,160 @@
+"""Potential-field formation law, eq. (26)-(50), for any number of followers.
+
+Each follower is driven as the double integrator of eq. (26), x_i'' = u_i, with
+eq. (27):
+    u_i = f_c,i + sum_j f_a,ij - b x_i'
+    f_c,i  = -grad V_c,i,  V_c,i  = 1/2 K_c (d_ci - r)^2,          d_ci = |xi_i - xi_c|
+    f_a,ij = -grad V_a,ij, V_a,ij = 1/2 K_a (d_ij - L)^2 if d_ij < L, d_ij = |xi_i - xi_j|
+Gradients (eq. 46 and eq. 50, corrected):
+    f_c,i  = -K_c (d_ci - r) / d_ci (xi_i - xi_c)
+    f_a,ij = -K_a (d_ij - L) / d_ij (xi_i - xi_j)   for d_ij < L (a push apart)
+The paper's eq. (50) adds the x and y components into one scalar
+((x_i - x_j)^T + (y_i - y_j)^T); the gradient is the vector (xi_i - xi_j) as
+above, and eq. (42) likewise sums the partial derivatives where the gradient
+stacks them.
+
+Damping: ``absolute`` is the paper's -b x_i' (it lags a moving leader by
+b |v_L| / K_c in steady state); ``relative`` damps the velocity relative to
+the leader and feeds the leader's acceleration forward,
+    u_i = f_c,i + sum_j f_a,ij - b (x_i' - x_L') + x_L'',
+which holds the ring on a moving leader.
+
+Neighbour search for the repulsion is O(N log N): a k-d tree
+(``scipy.spatial.cKDTree.query_pairs``) finds the pairs closer than L; for
+small swarms a dense pairwise computation is cheaper and gives the same sums.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.spatial import cKDTree
+
+Array = NDArray[np.float64]
+
+DENSE_LIMIT = 48  # below this many vehicles the dense pairwise sum is faster
+
+
+@dataclass(frozen=True)
+class FormationParams:
+    """Formation shape and gains."""
+
+    radius: float = 3.0  # r [m], distance from the leader
+    spacing: float = 2.0  # L [m], minimum follower separation (paper: 2)
+    center_gain: float = 1.0  # K_c [1/s^2]
+    repulsion_gain: float = 10.0  # K_a [1/s^2]
+    damping: float = 2.0  # b [1/s]
+    damping_mode: str = "absolute"  # "absolute" (paper) or "relative" (+ leader feed-forward)
+    plane: str = "horizontal"  # "horizontal" (paper, altitude hold) or "3d"
+    altitude_offset: float = 0.0  # follower altitude minus leader altitude [m] (horizontal)
+
+
+def ring_fits(followers: int, radius: float, spacing: float) -> bool:
+    """N followers evenly on a circle of radius r are at least L apart."""
+    if followers <= 1:
+        return True
+    return 2.0 * radius * math.sin(math.pi / followers) >= spacing * (1.0 - 1e-12)
+
+
+def min_ring_radius(followers: int, spacing: float) -> float:
+    """Smallest r with N followers at spacing L on a ring: L / (2 sin(pi/N))."""
+    if followers <= 1:
+        return 0.0
+    return spacing / (2.0 * math.sin(math.pi / followers))
+
+
+def center_force(pos: Array, center: Array, radius: float, gain: float) -> Array:
+    """f_c = -K_c (d - r)/d (xi - xi_c), rows of (N, k). Zero where d = 0."""
+    diff = pos - center
+    d = np.linalg.norm(diff, axis=1)
+    safe = np.where(d > 0.0, d, 1.0)
+    coef = np.where(d > 0.0, -gain * (d - radius) / safe, 0.0)
+    return diff * coef[:, None]
+
+
+def repulsive_force(pos: Array, spacing: float, gain: float, peers: Array | None = None) -> Array:
+    """sum_{j != i} f_a,ij on each vehicle i, shape (N, k).
+
+    ``pos`` are the vehicles' own positions; ``peers`` (same rows, same order)
+    are the positions they are repelled from, as they know them (default: the
+    same array). Row i of ``peers`` is vehicle i itself and is skipped.
+    """
+    peers = pos if peers is None else peers
+    n = pos.shape[0]
+    if n < 2:
+        return np.zeros_like(pos)
+    if n <= DENSE_LIMIT:
+        return _repulsion_dense(pos, peers, spacing, gain)
+    return _repulsion_tree(pos, peers, spacing, gain)
+
+
+def _coef(d: Array, spacing: float, gain: float) -> Array:
+    close = (d < spacing) & (d > 0.0)
+    return np.where(close, gain * (spacing - d) / np.where(close, d, 1.0), 0.0)
+
+
+def _repulsion_dense(pos: Array, peers: Array, spacing: float, gain: float) -> Array:
+    diff = pos[:, None, :] - peers[None, :, :]
+    d = np.sqrt(np.einsum("ijk,ijk->ij", diff, diff))
+    np.fill_diagonal(d, np.inf)
+    return np.einsum("ij,ijk->ik", _coef(d, spacing, gain), diff)
+
+
+def _repulsion_tree(pos: Array, peers: Array, spacing: float, gain: float) -> Array:
+    out = np.zeros_like(pos)
+    if peers is pos:
+        pairs = cKDTree(pos).query_pairs(spacing, output_type="ndarray")
+        if len(pairs) == 0:
+            return out
+        i, j = pairs[:, 0], pairs[:, 1]
+        diff = pos[i] - pos[j]
+        push = diff * _coef(np.linalg.norm(diff, axis=1), spacing, gain)[:, None]
+        np.add.at(out, i, push)
+        np.add.at(out, j, -push)
+        return out
+    m = cKDTree(pos).sparse_distance_matrix(cKDTree(peers), spacing, output_type="ndarray")
+    m = m[m["i"] != m["j"]]
+    if len(m) == 0:
+        return out
+    i, j = m["i"], m["j"]
+    diff = pos[i] - peers[j]
+    push = diff * _coef(np.linalg.norm(diff, axis=1), spacing, gain)[:, None]
+    np.add.at(out, i, push)
+    return out
+
+
+def formation_potential(pos: Array, center: Array, prm: FormationParams) -> float:
+    """Total potential sum_i V_c,i + sum_{i<j} V_a,ij (its negative gradient is the force)."""
+    d_c = np.linalg.norm(pos - center, axis=1)
+    v = 0.5 * prm.center_gain * float(np.sum((d_c - prm.radius) ** 2))
+    diff = pos[:, None, :] - pos[None, :, :]
+    d = np.sqrt(np.einsum("ijk,ijk->ij", diff, diff))
+    iu = np.triu_indices(pos.shape[0], 1)
+    dij = d[iu]
+    v += 0.5 * prm.repulsion_gain * float(np.sum(np.where(dij < prm.spacing, (dij - prm.spacing) ** 2, 0.0)))
+    return v
+
+
+def formation_acceleration(
+    pos: Array, vel: Array, leader_pos: Array, leader_vel: Array, leader_acc: Array,
+    peer_pos: Array, prm: FormationParams,
+) -> Array:
+    """u_i of eq. (27) for every follower, on the plane or in 3D, shape (N, 3).
+
+    ``leader_*`` are per follower (N, 3): what each follower knows of the
+    leader; ``peer_pos`` (N, 3) the followers' positions as they know them. In the horizontal plane the z component is returned as zero: the
+    altitude is held by the position loop.
+    """
+    k = 2 if prm.plane == "horizontal" else 3
+    u = np.zeros_like(pos)
+    p, c = pos[:, :k], leader_pos[:, :k]
+    u[:, :k] = center_force(p, c, prm.radius, prm.center_gain)
+    u[:, :k] += repulsive_force(p, prm.spacing, prm.repulsion_gain, peer_pos[:, :k])
+    if prm.damping_mode == "relative":
+        u[:, :k] += -prm.damping * (vel[:, :k] - leader_vel[:, :k]) + leader_acc[:, :k]
+    else:
+        u[:, :k] += -prm.damping * vel[:, :k]
+    return u

@@ -1,0 +1,35 @@
+"""Geometric quantities of a swarm state, used live and after a run."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.spatial import cKDTree
+
+from ..formation.potentials import FormationParams
+
+Array = NDArray[np.float64]
+DENSE_LIMIT = 64
+
+
+def min_pairwise_distance(pos: Array) -> float:
+    """Smallest distance between any two rows of (M, 3); inf for fewer than 2."""
+    m = pos.shape[0]
+    if m < 2:
+        return math.inf
+    if m <= DENSE_LIMIT:
+        diff = pos[:, None, :] - pos[None, :, :]
+        d = np.einsum("ijk,ijk->ij", diff, diff)
+        np.fill_diagonal(d, np.inf)
+        return float(np.sqrt(d.min()))
+    dist, _ = cKDTree(pos).query(pos, k=2)
+    return float(dist[:, 1].min())
+
+
+def radius_errors(state: Array, prm: FormationParams) -> Array:
+    """d_ci - r for every follower (F,), in the formation plane, from true positions."""
+    k = 2 if prm.plane == "horizontal" else 3
+    d = np.linalg.norm(state[1:, :k] - state[0, :k], axis=1)
+    return d - prm.radius

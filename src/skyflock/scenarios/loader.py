@@ -1,0 +1,212 @@
+"""Load scenario TOML files, apply ``--set KEY=VALUE`` overrides, validate.
+
+Every failure raises :class:`ScenarioError` with one line naming the key and
+what it accepts; nothing here prints or exits.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from collections.abc import Iterable, Mapping
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from ..formation.potentials import min_ring_radius, ring_fits
+from .model import Scenario
+from .rules import RULES, ScenarioError
+
+SECTIONS = {f.name for f in dataclasses.fields(Scenario) if dataclasses.is_dataclass(f.default_factory)}  # type: ignore[arg-type]
+
+
+def scenario_dir() -> Path:
+    """Folder of the built-in scenarios: the wheel's copy, else the repository's."""
+    packaged = resources.files("skyflock") / "_scenarios"
+    if packaged.is_dir():
+        return Path(str(packaged))
+    return Path(__file__).resolve().parents[3] / "scenarios"
+
+
+def builtin_scenarios() -> dict[str, Path]:
+    """Name -> path of every built-in scenario file."""
+    d = scenario_dir()
+    return {p.stem: p for p in sorted(d.glob("*.toml"))} if d.is_dir() else {}
+
+
+def describe_builtin() -> list[tuple[str, str]]:
+    """(name, one-line description) of every built-in scenario."""
+    out = []
+    for name, path in builtin_scenarios().items():
+        try:
+            desc = load(path).description
+        except ScenarioError as exc:  # a broken file is listed, not fatal
+            desc = f"(invalid: {exc})"
+        out.append((name, desc))
+    return out
+
+
+def resolve(source: str | Path) -> Path:
+    """A built-in name or a path to a TOML file."""
+    p = Path(source)
+    if p.suffix == ".toml" or p.exists():
+        if not p.is_file():
+            raise ScenarioError(f"scenario: no such file {str(source)!r}")
+        return p
+    known = builtin_scenarios()
+    if str(source) in known:
+        return known[str(source)]
+    names = ", ".join(known) or "none installed"
+    raise ScenarioError(f"scenario: unknown name {str(source)!r} (built-in: {names})")
+
+
+def load(source: str | Path, overrides: Iterable[str] = ()) -> Scenario:
+    """Read a scenario (name or path), apply overrides, validate."""
+    path = resolve(source)
+    try:
+        doc = tomllib.loads(path.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{path.name}: not valid TOML ({exc})") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ScenarioError(f"{path.name}: cannot be read ({exc})") from None
+    doc.setdefault("name", path.stem)
+    return from_dict(doc, overrides)
+
+
+def parse_override(item: str) -> tuple[str, Any]:
+    """'formation.radius=4' -> ('formation.radius', 4.0); values are TOML, or bare strings."""
+    if "=" not in item:
+        raise ScenarioError(f"--set {item!r}: expected KEY=VALUE")
+    key, raw = (s.strip() for s in item.split("=", 1))
+    if not key:
+        raise ScenarioError(f"--set {item!r}: empty key")
+    try:
+        value = tomllib.loads(f"v = {raw}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = raw
+    return key, value
+
+
+def from_dict(doc: Mapping[str, Any], overrides: Iterable[str] = ()) -> Scenario:
+    """Build a validated scenario from a parsed document plus override strings."""
+    flat = _flatten(doc)
+    for item in overrides:
+        key, value = parse_override(item)
+        if key not in RULES:
+            raise ScenarioError(_unknown(key))
+        flat[key] = value
+    values: dict[str, Any] = {}
+    for key, value in flat.items():
+        if key not in RULES:
+            raise ScenarioError(_unknown(key))
+        values[key] = RULES[key].check(key, value)
+    scenario = _build(values)
+    check_consistency(scenario)
+    return scenario
+
+
+def _flatten(doc: Mapping[str, Any]) -> dict[str, Any]:
+    flat: dict[str, Any] = {}
+    for key, value in doc.items():
+        if key in SECTIONS:
+            if not isinstance(value, Mapping):
+                raise ScenarioError(f"{key}: must be a table ([{key}])")
+            for sub, v in value.items():
+                if isinstance(v, Mapping):
+                    raise ScenarioError(_unknown(f"{key}.{sub}"))
+                flat[f"{key}.{sub}"] = v
+        elif isinstance(value, Mapping):
+            raise ScenarioError(_unknown(key))
+        else:
+            flat[key] = value
+    return flat
+
+
+def _unknown(key: str) -> str:
+    section = key.split(".", 1)[0]
+    if "." in key and section in SECTIONS:
+        keys = sorted(k.split(".", 1)[1] for k in RULES if k.startswith(section + "."))
+        return f"{key}: unknown key (known in [{section}]: {', '.join(keys)})"
+    top = sorted([k for k in RULES if "." not in k] + [f"[{s}]" for s in SECTIONS])
+    return f"{key}: unknown key (known: {', '.join(top)})"
+
+
+def _build(values: Mapping[str, Any]) -> Scenario:
+    top: dict[str, Any] = {}
+    sections: dict[str, dict[str, Any]] = {s: {} for s in SECTIONS}
+    for key, v in values.items():
+        if "." in key:
+            sec, sub = key.split(".", 1)
+            sections[sec][sub] = v
+        else:
+            top[key] = v
+    default = Scenario()
+    for sec, kw in sections.items():
+        top[sec] = dataclasses.replace(getattr(default, sec), **kw)
+    return Scenario(**top)
+
+
+def check_consistency(s: Scenario) -> None:
+    """Rules that involve more than one key."""
+    v = s.vehicle
+    if v.motor_force_max <= v.motor_force_min:
+        raise ScenarioError(
+            f"vehicle.motor_force_max: must be > vehicle.motor_force_min "
+            f"({v.motor_force_min:g} N) (got {v.motor_force_max:g})"
+        )
+    need = 1.2 * v.hover_thrust / 4.0
+    if v.motor_force_max < need:
+        raise ScenarioError(
+            f"vehicle.motor_force_max: must be >= {need:.3g} N so that 4 rotors lift "
+            f"{v.mass:g} kg with a 20 % margin (got {v.motor_force_max:g})"
+        )
+    if 4.0 * v.motor_force_min > 0.8 * v.hover_thrust:
+        raise ScenarioError(
+            f"vehicle.motor_force_min: must be <= {0.2 * v.hover_thrust:.3g} N so the "
+            f"vehicle can descend (got {v.motor_force_min:g})"
+        )
+    ratio = s.physics.rate / s.control.outer_rate
+    if s.control.outer_rate > s.physics.rate or not math.isclose(ratio, round(ratio), abs_tol=1e-9):
+        raise ScenarioError(
+            f"control.outer_rate: must divide physics.rate ({s.physics.rate:g} Hz) "
+            f"(got {s.control.outer_rate:g})"
+        )
+    if s.output.record_rate > s.physics.rate:
+        raise ScenarioError(
+            f"output.record_rate: must be <= physics.rate ({s.physics.rate:g} Hz) "
+            f"(got {s.output.record_rate:g})"
+        )
+    f = s.formation
+    if f.plane == "horizontal" and not ring_fits(s.followers, f.radius, f.spacing):
+        raise ScenarioError(
+            f"formation.radius: {s.followers} followers at spacing {f.spacing:g} m need "
+            f"radius >= {min_ring_radius(s.followers, f.spacing):.4g} m (got {f.radius:g})"
+        )
+    if f.plane == "3d" and s.followers > _sphere_capacity(f.radius, f.spacing):
+        raise ScenarioError(
+            f"followers: a sphere of radius {f.radius:g} m holds at most "
+            f"{_sphere_capacity(f.radius, f.spacing)} followers at spacing {f.spacing:g} m "
+            f"(got {s.followers})"
+        )
+    i = s.initial
+    if i.layout == "ring" and s.followers > 1:
+        gap = 2.0 * i.radius * math.sin(math.pi / s.followers) - 2.0 * i.jitter
+        if gap < 1.2 * f.spacing:
+            need_r = (1.2 * f.spacing + 2.0 * i.jitter) / (2.0 * math.sin(math.pi / s.followers))
+            raise ScenarioError(
+                f"initial.radius: {s.followers} followers starting on a ring with jitter "
+                f"{i.jitter:g} m need radius >= {need_r:.4g} m to start 1.2 L apart "
+                f"(got {i.radius:g})"
+            )
+    ld = s.leader
+    if ld.trajectory == "waypoints" and len(ld.waypoints) < 2:
+        raise ScenarioError("leader.waypoints: needs at least 2 [t, x, y, z] rows for 'waypoints'")
+
+
+def _sphere_capacity(radius: float, spacing: float) -> int:
+    """Spherical caps of angular radius asin(L/2r) that fit on a sphere (area bound)."""
+    if spacing >= 2.0 * radius:
+        return 1
+    half = math.asin(spacing / (2.0 * radius))
+    return max(1, int(2.0 / (1.0 - math.cos(half))))

@@ -1,0 +1,101 @@
+"""The scenario: every parameter of a run, as frozen dataclasses.
+
+Section and key names are the TOML file's: ``[formation] radius = 3`` is
+``scenario.formation.radius``. A resolved scenario (defaults filled in,
+overrides applied) is written into each run's ``metrics.json`` under
+``scenario`` with the same names, so a run can be repeated from its output.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+from ..control.cascade import CascadeParams
+from ..control.l1 import L1Params
+from ..dynamics.params import QuadrotorParams
+from ..formation.potentials import FormationParams
+
+
+@dataclass(frozen=True)
+class PhysicsParams:
+    rate: float = 1000.0  # physics and inner-loop (attitude, L1) rate [Hz]
+
+
+@dataclass(frozen=True)
+class ControlParams(CascadeParams):
+    rate_controller: str = "l1"  # "l1" (paper) or "baseline" (non-adaptive)
+    outer_rate: float = 100.0  # position loop / formation law rate [Hz]
+
+
+@dataclass(frozen=True)
+class LeaderParams:
+    trajectory: str = "hover"  # hover | line | circle | semicircle | waypoints
+    start: tuple[float, float, float] = (0.0, 0.0, 5.0)  # hover point, line start [m]
+    velocity: tuple[float, float, float] = (1.0, 0.0, 0.0)  # line velocity [m/s]
+    center: tuple[float, float, float] = (0.0, 0.0, 5.0)  # circle/semicircle centre [m]
+    radius: float = 10.0  # circle/semicircle radius [m]
+    period: float = 60.0  # circle period [s]
+    travel_time: float = 30.0  # semicircle duration [s]
+    start_angle_deg: float = 180.0  # circle/semicircle start angle [deg]
+    direction: str = "cw"  # semicircle sense: cw | ccw
+    start_time: float = 0.0  # hold the start point until then [s]
+    ramp: float = 2.0  # line/circle speed-up time [s]
+    waypoints: tuple[tuple[float, float, float, float], ...] = ()  # (t, x, y, z) rows
+    yaw_deg: float = 0.0  # heading held by every vehicle [deg]
+
+
+@dataclass(frozen=True)
+class InitialParams:
+    layout: str = "ring"  # ring | random
+    radius: float = 6.0  # distance of the followers from the leader at t = 0 [m]
+    jitter: float = 0.3  # random offset of each start point (seeded) [m]
+
+
+@dataclass(frozen=True)
+class UncertaintyParams:
+    inertia: float = 0.0  # true inertia = (1 + inertia) * model inertia (0.4 = 40 %)
+
+
+@dataclass(frozen=True)
+class OutputParams:
+    record_rate: float = 100.0  # time-series sampling rate [Hz]
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A complete, validated description of one run."""
+
+    name: str = "custom"
+    description: str = ""
+    followers: int = 3
+    duration: float = 30.0  # [s]
+    seed: int = 0
+    transport: str = "ideal"
+    compare: tuple[str, ...] = ()  # extra runs for comparison: "baseline", "nominal"
+    vehicle: QuadrotorParams = field(default_factory=QuadrotorParams)
+    physics: PhysicsParams = field(default_factory=PhysicsParams)
+    control: ControlParams = field(default_factory=ControlParams)
+    l1: L1Params = field(default_factory=L1Params)
+    formation: FormationParams = field(default_factory=FormationParams)
+    leader: LeaderParams = field(default_factory=LeaderParams)
+    initial: InitialParams = field(default_factory=InitialParams)
+    uncertainty: UncertaintyParams = field(default_factory=UncertaintyParams)
+    output: OutputParams = field(default_factory=OutputParams)
+
+    @property
+    def vehicles(self) -> int:
+        """Leader plus followers."""
+        return self.followers + 1
+
+    def to_dict(self) -> dict[str, Any]:
+        """Nested plain dict with the TOML names (tuples become lists)."""
+        return _plain(asdict(self))
+
+
+def _plain(v: Any) -> Any:
+    if isinstance(v, dict):
+        return {k: _plain(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_plain(x) for x in v]
+    return v

@@ -1,0 +1,219 @@
+"""What each scenario key accepts. One rule per key, one line per failure."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+INF = math.inf
+
+
+class ScenarioError(ValueError):
+    """A scenario file or override is invalid; the message is one line."""
+
+
+def _fmt(x: float) -> str:
+    return "inf" if x == INF else ("-inf" if x == -INF else f"{x:g}")
+
+
+@dataclass(frozen=True)
+class Num:
+    lo: float = -INF
+    hi: float = INF
+    lo_open: bool = False
+    hi_open: bool = False
+    integer: bool = False
+
+    def describe(self) -> str:
+        kind = "an integer" if self.integer else "a number"
+        if self.lo == -INF and self.hi == INF:
+            return f"{kind} (finite)"
+        if self.hi == INF:
+            return f"{kind} {'>' if self.lo_open else '>='} {_fmt(self.lo)}"
+        if self.lo == -INF:
+            return f"{kind} {'<' if self.hi_open else '<='} {_fmt(self.hi)}"
+        lb = "(" if self.lo_open else "["
+        rb = ")" if self.hi_open else "]"
+        return f"{kind} in {lb}{_fmt(self.lo)}, {_fmt(self.hi)}{rb}"
+
+    def check(self, key: str, v: Any) -> float | int:
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise ScenarioError(f"{key}: must be {self.describe()} (got {v!r})")
+        if self.integer and not isinstance(v, int):
+            if not (math.isfinite(v) and float(v).is_integer()):
+                raise ScenarioError(f"{key}: must be {self.describe()} (got {v!r})")
+            v = int(v)
+        if isinstance(v, float) and not math.isfinite(v):
+            raise ScenarioError(f"{key}: must be {self.describe()} (got {v!r})")
+        bad = (
+            (v <= self.lo if self.lo_open else v < self.lo)
+            or (v >= self.hi if self.hi_open else v > self.hi)
+        )
+        if bad:
+            raise ScenarioError(f"{key}: must be {self.describe()} (got {v!r})")
+        return int(v) if self.integer else float(v)
+
+
+@dataclass(frozen=True)
+class Choice:
+    options: tuple[str, ...]
+
+    def describe(self) -> str:
+        return "one of " + ", ".join(repr(o) for o in self.options)
+
+    def check(self, key: str, v: Any) -> str:
+        if not isinstance(v, str) or v not in self.options:
+            raise ScenarioError(f"{key}: must be {self.describe()} (got {v!r})")
+        return v
+
+
+@dataclass(frozen=True)
+class Text:
+    max_len: int = 500
+
+    def describe(self) -> str:
+        return f"a string of at most {self.max_len} characters"
+
+    def check(self, key: str, v: Any) -> str:
+        if not isinstance(v, str) or len(v) > self.max_len:
+            raise ScenarioError(f"{key}: must be {self.describe()} (got {v!r:.60})")
+        return v
+
+
+@dataclass(frozen=True)
+class Vec3:
+    bound: float = 1e6
+
+    def describe(self) -> str:
+        return f"a list of 3 finite numbers within +-{_fmt(self.bound)}"
+
+    def check(self, key: str, v: Any) -> tuple[float, float, float]:
+        ok = (
+            isinstance(v, (list, tuple)) and len(v) == 3
+            and all(not isinstance(x, bool) and isinstance(x, (int, float)) for x in v)
+            and all(math.isfinite(x) and abs(x) <= self.bound for x in v)
+        )
+        if not ok:
+            raise ScenarioError(f"{key}: must be {self.describe()} (got {v!r:.80})")
+        return (float(v[0]), float(v[1]), float(v[2]))
+
+
+@dataclass(frozen=True)
+class Rows4:
+    def describe(self) -> str:
+        return "a list of [t, x, y, z] rows of finite numbers with increasing t"
+
+    def check(self, key: str, v: Any) -> tuple[tuple[float, float, float, float], ...]:
+        if not isinstance(v, (list, tuple)):
+            raise ScenarioError(f"{key}: must be {self.describe()} (got {v!r:.80})")
+        rows = []
+        for row in v:
+            ok = (
+                isinstance(row, (list, tuple)) and len(row) == 4
+                and all(not isinstance(x, bool) and isinstance(x, (int, float)) for x in row)
+                and all(math.isfinite(x) and abs(x) <= 1e6 for x in row)
+            )
+            if not ok:
+                raise ScenarioError(f"{key}: must be {self.describe()} (got row {row!r:.60})")
+            rows.append(tuple(float(x) for x in row))
+        if any(b[0] <= a[0] for a, b in zip(rows, rows[1:], strict=False)):
+            raise ScenarioError(f"{key}: must be {self.describe()} (times not increasing)")
+        return tuple(rows)  # type: ignore[return-value]
+
+
+@dataclass(frozen=True)
+class Names:
+    options: tuple[str, ...]
+
+    def describe(self) -> str:
+        return "a list drawn from " + ", ".join(repr(o) for o in self.options)
+
+    def check(self, key: str, v: Any) -> tuple[str, ...]:
+        if isinstance(v, str):
+            v = [v] if v else []
+        if not isinstance(v, (list, tuple)) or any(x not in self.options for x in v):
+            raise ScenarioError(f"{key}: must be {self.describe()} (got {v!r:.80})")
+        return tuple(dict.fromkeys(v))
+
+
+POS = Num(0.0, lo_open=True)
+NONNEG = Num(0.0)
+FRACTION_OPEN = Num(0.0, 1.0, lo_open=True, hi_open=True)
+
+RULES: dict[str, Any] = {
+    "name": Text(80),
+    "description": Text(500),
+    "followers": Num(1, 100_000, integer=True),
+    "duration": Num(0.0, 86_400.0, lo_open=True),
+    "seed": Num(0, 2**63 - 1, integer=True),
+    "transport": Choice(("ideal",)),
+    "compare": Names(("baseline", "nominal")),
+    # [vehicle]: paper Table 1
+    "vehicle.mass": Num(0.0, 1000.0, lo_open=True),
+    "vehicle.gravity": Num(0.0, 100.0, lo_open=True),
+    "vehicle.drag_translational": Num(0.0, 100.0),
+    "vehicle.drag_rotational": Num(0.0, 100.0),
+    "vehicle.drag_factor": Num(0.0, 1.0, lo_open=True),
+    "vehicle.thrust_factor": Num(0.0, 1.0, lo_open=True),
+    "vehicle.inertia_x": Num(0.0, 100.0, lo_open=True),
+    "vehicle.inertia_y": Num(0.0, 100.0, lo_open=True),
+    "vehicle.inertia_z": Num(0.0, 100.0, lo_open=True),
+    "vehicle.arm_length": Num(0.0, 10.0, lo_open=True),
+    "vehicle.rotor_inertia": Num(0.0, 1.0),
+    "vehicle.motor_force_min": Num(0.0, 1e4),
+    "vehicle.motor_force_max": Num(0.0, 1e4, lo_open=True),
+    # [physics]
+    "physics.rate": Num(100.0, 100_000.0),
+    # [control]
+    "control.rate_controller": Choice(("l1", "baseline")),
+    "control.outer_rate": Num(1.0, 10_000.0),
+    "control.kp": Num(0.0, 1e4, lo_open=True),
+    "control.kd": Num(0.0, 1e4, lo_open=True),
+    "control.max_tilt_deg": Num(0.0, 80.0, lo_open=True),
+    "control.attitude_gain": Num(0.0, 1e4, lo_open=True),
+    "control.yaw_gain": Num(0.0, 1e4, lo_open=True),
+    "control.max_rate": Num(0.0, 100.0, lo_open=True),
+    "control.max_angular_accel": Num(0.0, 1e5, lo_open=True),
+    # [l1]
+    "l1.reference_pole": Num(0.0, 1e5, lo_open=True),
+    "l1.lyapunov_q": Num(0.0, 1e6, lo_open=True),
+    "l1.adaptation_rate": Num(0.0, 1e12, lo_open=True),
+    "l1.filter_gain": Num(0.0, 1e4, lo_open=True),
+    "l1.theta_bound": Num(0.0, 1e9, lo_open=True),
+    "l1.sigma_bound": Num(0.0, 1e9, lo_open=True),
+    "l1.projection_epsilon": Num(0.0, 10.0, lo_open=True),
+    "l1.rate_bound": Num(0.0, 1e3, lo_open=True),
+    "l1.sigma_rate_bound": Num(0.0, 1e12, lo_open=True),
+    # [formation]
+    "formation.radius": Num(0.0, 1e5, lo_open=True),
+    "formation.spacing": Num(0.0, 1e5, lo_open=True),
+    "formation.center_gain": Num(0.0, 1e4, lo_open=True),
+    "formation.repulsion_gain": Num(0.0, 1e5),
+    "formation.damping": Num(0.0, 1e4),
+    "formation.damping_mode": Choice(("absolute", "relative")),
+    "formation.plane": Choice(("horizontal", "3d")),
+    "formation.altitude_offset": Num(-1e4, 1e4),
+    # [leader]
+    "leader.trajectory": Choice(("hover", "line", "circle", "semicircle", "waypoints")),
+    "leader.start": Vec3(),
+    "leader.velocity": Vec3(100.0),
+    "leader.center": Vec3(),
+    "leader.radius": Num(0.0, 1e5, lo_open=True),
+    "leader.period": Num(0.0, 1e6, lo_open=True),
+    "leader.travel_time": Num(0.0, 1e6, lo_open=True),
+    "leader.start_angle_deg": Num(-360.0, 360.0),
+    "leader.direction": Choice(("cw", "ccw")),
+    "leader.start_time": Num(0.0, 86_400.0),
+    "leader.ramp": Num(0.0, 1e4),
+    "leader.waypoints": Rows4(),
+    "leader.yaw_deg": Num(-360.0, 360.0),
+    # [initial]
+    "initial.layout": Choice(("ring", "random")),
+    "initial.radius": Num(0.0, 1e5, lo_open=True),
+    "initial.jitter": Num(0.0, 1e3),
+    # [uncertainty]
+    "uncertainty.inertia": Num(-0.9, 10.0),
+    # [output]
+    "output.record_rate": Num(0.1, 100_000.0),
+}

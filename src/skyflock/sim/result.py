@@ -1,0 +1,44 @@
+"""What a run produces: decimated time series plus whole-run extremes."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..control.analysis import L1Analysis
+from ..scenarios.model import Scenario
+
+Array = NDArray[np.float64]
+
+
+@dataclass
+class Result:
+    """One run. Series are sampled at ``output.record_rate``; R samples.
+
+    Vehicle index 0 is the leader, 1..F the followers.
+    """
+
+    scenario: Scenario
+    times: Array  # (R,) [s]
+    states: Array  # (R, N, 12) see dynamics.quadrotor for the layout
+    reference: Array  # (R, 3) leader reference position [m]
+    modes: NDArray[np.int8]  # (R, N) sim.modes.Mode
+    radius_error: Array  # (R, F) d_ci - r in the formation plane [m] (signed)
+    prediction_error: Array  # (R, N) |xhat - x|_inf [rad/s]
+    lyapunov: Array  # (R, N) V of eq. (14)
+    separation: Array  # (R,) smallest follower-follower distance [m]
+    min_separation_run: float  # smallest separation at any outer-loop tick [m]
+    prediction_error_max: float  # largest |x~|_inf at any physics step [rad/s]
+    sigma_max: float  # largest |sigma|_2 the simulator saw [rad/s^2]
+    sigma_rate_max: float  # largest |d sigma/dt|_2, one-step differences [rad/s^3]
+    exit_status: str  # "completed", "interrupted", "diverged: ...", "ground_collision: ..."
+    analysis: L1Analysis | None
+    wall_time: float  # [s]
+    comm: dict = field(default_factory=dict)  # transport statistics (DDS)
+    comparisons: dict[str, Result] = field(default_factory=dict)
+
+    @property
+    def samples(self) -> int:
+        return len(self.times)

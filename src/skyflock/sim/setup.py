@@ -1,0 +1,84 @@
+"""From a scenario to initial conditions and a leader trajectory."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..dynamics.quadrotor import hover_state
+from ..scenarios.model import LeaderParams, Scenario
+from ..trajectories import Circle, Hover, Line, Semicircle, Trajectory, Waypoints
+
+
+class SetupError(ValueError):
+    """The scenario's initial layout cannot be realised."""
+
+
+def build_trajectory(p: LeaderParams) -> Trajectory:
+    """The leader's reference for ``[leader]``."""
+    ang = math.radians(p.start_angle_deg)
+    if p.trajectory == "hover":
+        return Hover(p.start)
+    if p.trajectory == "line":
+        return Line(p.start, p.velocity, p.start_time, p.ramp)
+    if p.trajectory == "circle":
+        return Circle(p.center, p.radius, p.period, ang, p.start_time, p.ramp)
+    if p.trajectory == "semicircle":
+        sense = -1.0 if p.direction == "cw" else 1.0
+        return Semicircle(p.center, p.radius, p.travel_time, ang, p.start_time, sense)
+    if p.trajectory == "waypoints":
+        return Waypoints(p.waypoints)
+    raise SetupError(f"leader.trajectory: unknown {p.trajectory!r}")
+
+
+def initial_positions(s: Scenario, leader_start: np.ndarray) -> np.ndarray:
+    """Start points (N, 3): the leader on its trajectory, followers around it."""
+    rng = np.random.default_rng(s.seed)
+    f = s.followers
+    z = leader_start[2] + (s.formation.altitude_offset if s.formation.plane == "horizontal" else 0.0)
+    out = np.empty((f + 1, 3))
+    out[0] = leader_start
+    if s.initial.layout == "ring":
+        ang = 2.0 * math.pi * np.arange(f) / f + math.pi / max(f, 1)
+        pts = leader_start[:2] + s.initial.radius * np.stack((np.cos(ang), np.sin(ang)), axis=1)
+        r = s.initial.jitter * np.sqrt(rng.uniform(size=f))
+        a = rng.uniform(0.0, 2.0 * math.pi, size=f)
+        pts += np.stack((r * np.cos(a), r * np.sin(a)), axis=1)
+        out[1:, :2] = pts
+        out[1:, 2] = z
+    else:
+        out[1:] = _random_layout(s, leader_start, z, rng)
+    if s.formation.plane == "3d":
+        out[1:, 2] += rng.uniform(-s.initial.jitter, s.initial.jitter, size=f)
+    return out
+
+
+def _random_layout(s: Scenario, center: np.ndarray, z: float, rng: np.random.Generator) -> np.ndarray:
+    """Uniform in a disc of radius initial.radius, at least 1.2 L apart (and from the leader)."""
+    gap = 1.2 * s.formation.spacing
+    pts: list[np.ndarray] = []
+    tries = 0
+    while len(pts) < s.followers:
+        tries += 1
+        if tries > 200 * s.followers + 1000:
+            raise SetupError(
+                f"initial.radius: cannot place {s.followers} followers 1.2 L apart in a disc of "
+                f"radius {s.initial.radius:g} m; enlarge it"
+            )
+        r = s.initial.radius * math.sqrt(rng.uniform())
+        a = rng.uniform(0.0, 2.0 * math.pi)
+        p = np.array([center[0] + r * math.cos(a), center[1] + r * math.sin(a), z])
+        if np.hypot(*(p[:2] - center[:2])) < gap:
+            continue
+        if pts and np.min(np.linalg.norm(np.asarray(pts) - p, axis=1)) < gap:
+            continue
+        pts.append(p)
+    return np.asarray(pts)
+
+
+def initial_state(s: Scenario, traj: Trajectory) -> np.ndarray:
+    """Every vehicle at rest, level, heading leader.yaw_deg."""
+    start = traj.sample(0.0)[0]
+    pos = initial_positions(s, start)
+    return hover_state(pos, np.full(len(pos), math.radians(s.leader.yaw_deg)))

@@ -1,0 +1,136 @@
+"""Leader trajectories: hover, straight line, circle, semicircle, waypoints.
+
+Each trajectory is a pure function of time, ``sample(t) -> (pos, vel, acc)``
+(three arrays of shape (3,), world frame, metres). Starts are smooth: speeds
+ramp up along a minimum-jerk profile so the reference acceleration is finite.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.interpolate import CubicSpline
+
+Array = NDArray[np.float64]
+Sample = tuple[Array, Array, Array]
+
+
+class Trajectory(Protocol):
+    """A leader reference: position, velocity and acceleration at time t [s]."""
+
+    def sample(self, t: float) -> Sample: ...
+
+
+def _min_jerk(tau: float) -> tuple[float, float, float]:
+    """s, ds/dtau, d2s/dtau2 of 10 tau^3 - 15 tau^4 + 6 tau^5 on [0, 1], clamped outside."""
+    if tau <= 0.0:
+        return 0.0, 0.0, 0.0
+    if tau >= 1.0:
+        return 1.0, 0.0, 0.0
+    s = tau**3 * (10.0 - 15.0 * tau + 6.0 * tau**2)
+    ds = 30.0 * tau**2 * (1.0 - tau) ** 2
+    dds = 60.0 * tau * (1.0 - tau) * (1.0 - 2.0 * tau)
+    return s, ds, dds
+
+
+def _ramped_progress(t: float, ramp: float) -> tuple[float, float, float]:
+    """Distance, speed, acceleration of a unit-speed motion that ramps up over ``ramp`` s."""
+    if t <= 0.0:
+        return 0.0, 0.0, 0.0
+    if ramp <= 0.0:
+        return t, 1.0, 0.0
+    tau = t / ramp
+    if tau >= 1.0:
+        return ramp * 0.5 + (t - ramp), 1.0, 0.0
+    integral = tau**4 * (2.5 - 3.0 * tau + tau**2)
+    s, ds, _ = _min_jerk(tau)
+    return ramp * integral, s, ds / ramp
+
+
+@dataclass(frozen=True)
+class Hover:
+    position: tuple[float, float, float]
+
+    def sample(self, t: float) -> Sample:
+        return np.array(self.position, dtype=float), np.zeros(3), np.zeros(3)
+
+
+@dataclass(frozen=True)
+class Line:
+    start: tuple[float, float, float]
+    velocity: tuple[float, float, float]  # [m/s] once ramped up
+    start_time: float = 0.0  # [s] hover at ``start`` until then
+    ramp: float = 2.0  # [s] minimum-jerk speed-up
+
+    def sample(self, t: float) -> Sample:
+        dist, speed, accel = _ramped_progress(t - self.start_time, self.ramp)
+        v = np.array(self.velocity, dtype=float)
+        return np.array(self.start, dtype=float) + v * dist, v * speed, v * accel
+
+
+@dataclass(frozen=True)
+class Circle:
+    center: tuple[float, float, float]
+    radius: float  # [m]
+    period: float  # [s] per revolution once ramped up
+    start_angle: float = 0.0  # [rad]
+    start_time: float = 0.0
+    ramp: float = 2.0
+
+    def sample(self, t: float) -> Sample:
+        w = 2.0 * math.pi / self.period
+        dist, speed, accel = _ramped_progress(t - self.start_time, self.ramp)
+        return _on_circle(self.center, self.radius, self.start_angle + w * dist, w * speed, w * accel)
+
+
+@dataclass(frozen=True)
+class Semicircle:
+    """Half a circle (Fig. 7-8): from ``start_angle`` through pi, minimum-jerk in time."""
+
+    center: tuple[float, float, float]
+    radius: float
+    travel_time: float  # [s] to cover the half circle
+    start_angle: float = math.pi  # [rad]: start on the -x side, end on +x
+    start_time: float = 0.0
+    direction: float = -1.0  # -1 clockwise, +1 counter-clockwise
+
+    def sample(self, t: float) -> Sample:
+        s, ds, dds = _min_jerk((t - self.start_time) / self.travel_time)
+        span = self.direction * math.pi
+        return _on_circle(
+            self.center, self.radius, self.start_angle + span * s,
+            span * ds / self.travel_time, span * dds / self.travel_time**2,
+        )
+
+
+def _on_circle(center, radius: float, ang: float, w: float, dw: float) -> Sample:
+    c, s = math.cos(ang), math.sin(ang)
+    pos = np.array(center, dtype=float) + radius * np.array([c, s, 0.0])
+    vel = radius * w * np.array([-s, c, 0.0])
+    acc = radius * dw * np.array([-s, c, 0.0]) - radius * w * w * np.array([c, s, 0.0])
+    return pos, vel, acc
+
+
+@dataclass(frozen=True)
+class Waypoints:
+    """A C2 cubic spline through (t, x, y, z) points, at rest at both ends."""
+
+    points: tuple[tuple[float, float, float, float], ...]
+    _spline: CubicSpline = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        arr = np.asarray(self.points, dtype=float)
+        spline = CubicSpline(arr[:, 0], arr[:, 1:], axis=0, bc_type="clamped")
+        object.__setattr__(self, "_spline", spline)
+
+    def sample(self, t: float) -> Sample:
+        t0, t1 = self.points[0][0], self.points[-1][0]
+        tc = min(max(t, t0), t1)
+        pos = self._spline(tc)
+        if tc != t:
+            return pos, np.zeros(3), np.zeros(3)
+        return pos, self._spline(tc, 1), self._spline(tc, 2)
