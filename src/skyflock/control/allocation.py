@@ -14,12 +14,22 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..dynamics.params import QuadrotorParams
+from ..dynamics.quadrotor import unmix
 
 Array = NDArray[np.float64]
 
 
 def allocate(torque: Array, thrust: Array, params: QuadrotorParams) -> Array:
     """Rotor forces (N, 4) [N] realising (torque (N, 3), thrust (N,)) as closely as the limits allow."""
+    lo, hi = params.motor_force_min, params.motor_force_max
+    exact = unmix(torque, thrust, params)
+    feasible = np.all((exact >= lo) & (exact <= hi), axis=1)
+    if np.all(feasible):
+        return exact
+    return np.where(feasible[:, None], exact, _prioritised(torque, thrust, params))
+
+
+def _prioritised(torque: Array, thrust: Array, params: QuadrotorParams) -> Array:
     lo, hi = params.motor_force_min, params.motor_force_max
     span = hi - lo
     dp = torque[:, 0] / (2.0 * params.arm_length)

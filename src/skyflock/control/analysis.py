@@ -38,13 +38,20 @@ from .l1 import L1Params
 
 
 def first_order_gap_l1_norm(a: float, w: float) -> float:
-    """|| s / ((s + a)(s + w)) ||_L1 for a, w > 0."""
+    """|| s / ((s + a)(s + w)) ||_L1 for a, w > 0.
+
+    The impulse response (w e^{-wt} - a e^{-at}) / (w - a) changes sign once,
+    at t* = ln(w/a)/(w - a); the norm simplifies to 2 e^{-a t*} / w, and t* is
+    computed with log1p so that nearly equal poles lose no digits (t* -> 1/a).
+    """
     if a <= 0.0 or w <= 0.0:
         raise ValueError("poles must be positive")
-    if math.isclose(a, w, rel_tol=1e-12):
-        return 2.0 / (math.e * a)
-    t_star = math.log(w / a) / (w - a)
-    return 2.0 * (math.exp(-a * t_star) - math.exp(-w * t_star)) / (w - a)
+    x = (w - a) / a
+    if abs(x) < 1e-8:
+        t_star = (1.0 - x / 2.0 + x * x / 3.0) / a
+    else:
+        t_star = math.log1p(x) / (a * x)
+    return 2.0 * math.exp(-a * t_star) / w
 
 
 def g_l1_norm(params: L1Params, model_inertia: np.ndarray) -> float:

@@ -44,9 +44,9 @@ class FormationParams:
 
     radius: float = 3.0  # r [m], distance from the leader
     spacing: float = 2.0  # L [m], minimum follower separation (paper: 2)
-    center_gain: float = 1.0  # K_c [1/s^2]
-    repulsion_gain: float = 10.0  # K_a [1/s^2]
-    damping: float = 2.0  # b [1/s]
+    center_gain: float = 2.0  # K_c [1/s^2]
+    repulsion_gain: float = 15.0  # K_a [1/s^2]
+    damping: float = 2.5  # b [1/s]
     damping_mode: str = "absolute"  # "absolute" (paper) or "relative" (+ leader feed-forward)
     plane: str = "horizontal"  # "horizontal" (paper, altitude hold) or "3d"
     altitude_offset: float = 0.0  # follower altitude minus leader altitude [m] (horizontal)

@@ -55,6 +55,7 @@ class InitialParams:
 @dataclass(frozen=True)
 class UncertaintyParams:
     inertia: float = 0.0  # true inertia = (1 + inertia) * model inertia (0.4 = 40 %)
+    torque: tuple[float, float, float] = (0.0, 0.0, 0.0)  # unmodelled body torque [N m]
 
 
 @dataclass(frozen=True)

@@ -214,6 +214,7 @@ RULES: dict[str, Any] = {
     "initial.jitter": Num(0.0, 1e3),
     # [uncertainty]
     "uncertainty.inertia": Num(-0.9, 10.0),
+    "uncertainty.torque": Vec3(10.0),
     # [output]
     "output.record_rate": Num(0.1, 100_000.0),
 }

@@ -17,6 +17,7 @@ the horizontal plane (paper) the follower's altitude is held by the PD loop
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from collections.abc import Callable
@@ -38,6 +39,7 @@ from ..control import (
 )
 from ..control.allocation import allocate
 from ..dynamics import EULER, POS, RATES, VEL, RotorInputs, derivative, rk4_step, saturate
+from ..dynamics.rotations import wrap_angle
 from ..formation import formation_acceleration
 from ..metrics.geometry import min_pairwise_distance, radius_errors
 from ..scenarios.model import Scenario
@@ -71,6 +73,7 @@ def simulate(
         ctrl = L1RateController(l1d)
     else:
         ctrl = BaselineRateController(s.l1.reference_pole, model_inertia, q.drag_rotational)
+    disturbance = np.asarray(s.uncertainty.torque) if any(s.uncertainty.torque) else None
     traj = build_trajectory(s.leader)
     state = initial_state(s, traj)
     cstate = ctrl.initial_state(state[:, RATES])
@@ -86,6 +89,7 @@ def simulate(
     rec_rad = np.zeros((n_rec, nf))
     rec_pe = np.zeros((n_rec, n))
     rec_v = np.zeros((n_rec, n))
+    rec_att = np.zeros((n_rec, n))
     rec_sep = np.zeros(n_rec)
 
     applied = None
@@ -140,10 +144,12 @@ def simulate(
             forces = saturate(allocate(tau, thrust, q), q)
             inputs = RotorInputs.from_forces(forces, q)
             applied = inputs.torque
+            if disturbance is not None:
+                inputs = dataclasses.replace(inputs, torque=inputs.torque + disturbance)
             pe = float(np.max(np.abs(cstate.x_tilde)))
             pe_max = max(pe_max, pe)
             deriv = derivative(state, inputs, q, true_inertia)
-            sigma = true_sigma(l1d, deriv[:, RATES], applied)
+            sigma = true_sigma(l1d, deriv[:, RATES], applied)  # disturbance included
             sig_max = max(sig_max, float(np.max(np.linalg.norm(sigma, axis=1))))
             if sig_prev is not None:
                 rate_now = np.linalg.norm(sigma - sig_prev, axis=1) / dt
@@ -156,6 +162,7 @@ def simulate(
                 rec_mode[r_i] = modes
                 rec_rad[r_i] = radius_errors(state, s.formation)
                 rec_pe[r_i] = np.max(np.abs(cstate.x_tilde), axis=1)
+                rec_att[r_i] = np.linalg.norm(wrap_angle(euler_des - state[:, EULER]), axis=1)
                 if isinstance(ctrl, L1RateController):
                     rec_v[r_i] = lyapunov_value(
                         l1d, cstate.x_tilde, prev.theta_hat, prev.sigma_hat,
@@ -178,7 +185,7 @@ def simulate(
     return Result(
         scenario=s, times=rec_t[:r_i], states=rec_x[:r_i], reference=rec_ref[:r_i],
         modes=rec_mode[:r_i], radius_error=rec_rad[:r_i], prediction_error=rec_pe[:r_i],
-        lyapunov=rec_v[:r_i], separation=rec_sep[:r_i],
+        lyapunov=rec_v[:r_i], attitude_error=rec_att[:r_i], separation=rec_sep[:r_i],
         min_separation_run=min_sep if nf > 1 else math.inf,
         prediction_error_max=pe_max, sigma_max=sig_max, sigma_rate_max=sig_rate_max,
         exit_status=exit_status, analysis=analysis if s.control.rate_controller == "l1" else None,

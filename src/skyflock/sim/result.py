@@ -28,6 +28,7 @@ class Result:
     radius_error: Array  # (R, F) d_ci - r in the formation plane [m] (signed)
     prediction_error: Array  # (R, N) |xhat - x|_inf [rad/s]
     lyapunov: Array  # (R, N) V of eq. (14)
+    attitude_error: Array  # (R, N) |eta2_des - eta2| [rad]
     separation: Array  # (R,) smallest follower-follower distance [m]
     min_separation_run: float  # smallest separation at any outer-loop tick [m]
     prediction_error_max: float  # largest |x~|_inf at any physics step [rad/s]

@@ -1,0 +1,7 @@
+"""``python -m skyflock`` is the ``skyflock`` command."""
+
+import sys
+
+from .cli import main
+
+sys.exit(main())

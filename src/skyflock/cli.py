@@ -1,0 +1,132 @@
+"""Command line: ``skyflock run | scenarios | --version``.
+
+Errors in scenarios or overrides print one line, ``skyflock: error: ...``,
+and exit with status 2; no traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import warnings
+from collections.abc import Sequence
+from pathlib import Path
+
+from . import __version__
+
+EXIT_USAGE = 2
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str):  # one line, exit 2, like every other error here
+        self.exit(EXIT_USAGE, f"skyflock: error: {message}\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="skyflock", description="Multi-UAV formation control over DDS.")
+    p.add_argument("--version", action="version", version=f"skyflock {__version__}")
+    sub = p.add_subparsers(dest="command", parser_class=_Parser)
+    r = sub.add_parser("run", help="simulate a scenario and write metrics, time series and figures")
+    r.add_argument("scenario", help="a name from 'skyflock scenarios' or a path to a TOML file")
+    r.add_argument("--out", type=Path, default=None, help="output folder (default: out/NAME)")
+    r.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a scenario key, e.g. --set formation.radius=4 (repeatable)")
+    r.add_argument("--no-plots", action="store_true", help="skip the figures")
+    sub.add_parser("scenarios", help="list the built-in scenarios")
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    if args.command == "scenarios":
+        return _scenarios()
+    if args.command == "run":
+        return _run(args)
+    build_parser().print_help()
+    return EXIT_USAGE
+
+
+def _fail(msg: str) -> int:
+    print(f"skyflock: error: {msg}", file=sys.stderr)
+    return EXIT_USAGE
+
+
+def _scenarios() -> int:
+    from .scenarios import describe_builtin
+
+    rows = describe_builtin()
+    width = max((len(n) for n, _ in rows), default=0)
+    for name, desc in rows:
+        print(f"{name:<{width}}  {desc}")
+    return 0
+
+
+def _run(args: argparse.Namespace) -> int:
+    from .scenarios import ScenarioError, load
+    from .sim.runner import run, write_outputs
+    from .sim.setup import SetupError
+
+    try:
+        scenario = load(args.scenario, args.overrides)
+    except ScenarioError as exc:
+        return _fail(str(exc))
+    out = args.out or Path("out") / scenario.name
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        from .control.analysis import analyse
+        a = analyse(scenario.l1, scenario.vehicle, scenario.vehicle.inertia,
+                    scenario.vehicle.inertia * (1.0 + scenario.uncertainty.inertia))
+    if scenario.control.rate_controller == "l1" and not a.condition_holds:
+        print(
+            f"skyflock: warning: L1-norm condition (eq. 24) violated: |G|_L1 L = "
+            f"{a.l1_norm_condition:.3g} >= 1 (|G|_L1 = {a.g_l1_norm:.3g}, L = "
+            f"{a.lipschitz_bound:.3g}); raise l1.filter_gain or lower l1.rate_bound",
+            file=sys.stderr,
+        )
+    total = scenario.duration * (1 + len(scenario.compare))
+    bar, progress = _progress(total)
+    try:
+        res = run(scenario, progress=progress)
+    except SetupError as exc:
+        return _fail(str(exc))
+    finally:
+        if bar is not None:
+            bar.close()
+    metrics = write_outputs(res, out, plots=not args.no_plots)
+    _print_summary(metrics, out)
+    return 0 if not metrics["exit_status"].startswith(("diverged", "ground")) else 1
+
+
+def _progress(total: float):
+    if not sys.stderr.isatty():
+        return None, None
+    from tqdm import tqdm
+
+    bar = tqdm(total=round(total, 3), unit="sim s", delay=2.0, leave=False,
+               bar_format="{l_bar}{bar}| {n:.1f}/{total:.1f} sim s [{elapsed}<{remaining}]")
+    last = [0.0]
+
+    def tick(t: float) -> None:
+        step = t - last[0] if t >= last[0] else t
+        last[0] = t
+        bar.update(step)
+
+    return bar, tick
+
+
+def _print_summary(m: dict, out: Path) -> None:
+    keys = ("converged", "exit_status", "formation_radius_error_final",
+            "formation_radius_error_rms", "min_follower_separation", "leader_tracking_error_rms",
+            "settling_time", "l1_prediction_error_max", "l1_prediction_error_bound",
+            "l1_norm_condition", "real_time_factor")
+    for k in keys:
+        if k in m:
+            v = m[k]
+            print(f"{k:30s} {v:.4g}" if isinstance(v, float) else f"{k:30s} {v}")
+    for name, c in m.get("comparison", {}).items():
+        print(f"comparison {name:19s} leader_tracking_error_rms {c['leader_tracking_error_rms']:.4g}")
+    print(f"outputs in {out}/")
+
+
+if __name__ == "__main__":
+    sys.exit(main())

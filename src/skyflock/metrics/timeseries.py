@@ -1,0 +1,40 @@
+"""The time-series file, ``timeseries.csv``: one row per vehicle per sample.
+
+Columns: t [s], vehicle (0 = leader), role (0 leader, 1 follower), mode
+(sim.modes.Mode), x y z [m], vx vy vz [m/s], roll pitch yaw [rad], p q r
+[rad/s], ref_x ref_y ref_z (the leader's reference; repeated on every row of
+the sample), radius_error [m] (d_ci - r; 0 for the leader), prediction_error
+(|xhat - x|_inf [rad/s]), lyapunov_V (eq. 14). Plain CSV with a header: it
+opens in pandas, spreadsheets, ParaView, MATLAB's readtable.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ..sim.result import Result
+
+COLUMNS = (
+    "t,vehicle,role,mode,x,y,z,vx,vy,vz,roll,pitch,yaw,p,q,r,"
+    "ref_x,ref_y,ref_z,radius_error,prediction_error,lyapunov_V"
+)
+
+
+def write_csv(res: Result, path: Path) -> None:
+    rn, n = res.states.shape[:2]
+    t = np.repeat(res.times, n)
+    vid = np.tile(np.arange(n), rn)
+    role = (vid > 0).astype(float)
+    rad = np.zeros((rn, n))
+    rad[:, 1:] = res.radius_error
+    table = np.column_stack(
+        (
+            t, vid, role, res.modes.reshape(-1), res.states.reshape(-1, 12),
+            np.repeat(res.reference, n, axis=0), rad.reshape(-1),
+            res.prediction_error.reshape(-1), res.lyapunov.reshape(-1),
+        )
+    )
+    fmt = ["%.4f", "%d", "%d", "%d"] + ["%.9g"] * 18
+    np.savetxt(path, table, delimiter=",", header=COLUMNS, comments="", fmt=fmt)
