@@ -100,9 +100,14 @@ def _run(args: argparse.Namespace) -> int:
 def _progress(total: float):
     if not sys.stderr.isatty():
         return None, None
+    import shutil
+
     from tqdm import tqdm
 
+    # a pseudo-terminal may report a size of 0 x 0, with which tqdm draws nothing
+    size = shutil.get_terminal_size(fallback=(80, 24))
     bar = tqdm(total=round(total, 3), unit="sim s", delay=2.0, leave=False,
+               ncols=size.columns or 80, nrows=size.lines or 24,
                bar_format="{l_bar}{bar}| {n:.1f}/{total:.1f} sim s [{elapsed}<{remaining}]")
     last = [0.0]
 
