@@ -180,3 +180,14 @@ def test_progress_bar_on_a_terminal(tmp_path: Path) -> None:
     text = b"".join(chunks).decode(errors="replace")
     assert proc.returncode == 0
     assert "sim s" in text and "%" in text
+
+
+def test_l1_norm_condition_violation_warns(tmp_path: Path) -> None:
+    """A filter too slow for the Lipschitz bound triggers a clear warning and is reported."""
+    out = tmp_path / "o"
+    p = cli("run", "paper-fig3", "--out", str(out), "--no-plots", "--set", "duration=0.2",
+            "--set", "l1.filter_gain=0.05", "--set", "l1.reference_pole=20")
+    assert p.returncode == 0, p.stderr
+    assert "warning: L1-norm condition (eq. 24) violated" in p.stderr
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["l1_norm_condition"] >= 1.0 and m["l1_norm_condition_holds"] is False

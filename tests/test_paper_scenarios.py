@@ -54,3 +54,38 @@ def test_l1_rejects_unmodelled_torque_better_than_baseline() -> None:
     base = m["comparison"]["baseline"]
     assert base["rate_controller"] == "baseline"
     assert m["leader_tracking_error_rms"] < 0.5 * base["leader_tracking_error_rms"]
+
+
+def test_relative_damping_holds_the_ring_on_a_moving_leader() -> None:
+    """Leader-relative damping keeps every follower within 5 % of r while the leader flies a line."""
+    s = load("paper-fig3", [
+        "duration=16", "leader.trajectory='line'", "leader.velocity=[1.5, 0.5, 0]",
+        "leader.start_time=6", "formation.damping_mode='relative'",
+    ])
+    res = run(s)
+    moving = res.times >= 8.0
+    assert abs(res.radius_error[moving]).max() < 0.05 * s.formation.radius
+    assert summarize(res)["converged"] is True
+
+
+def test_absolute_damping_lags_a_moving_leader() -> None:
+    """The paper's absolute damping leaves the followers behind a moving leader by about b v / K_c."""
+    s = load("paper-fig3", [
+        "duration=16", "leader.trajectory='line'", "leader.velocity=[1.0, 0, 0]",
+        "leader.start_time=4",
+    ])
+    res = run(s)
+    lag = s.formation.damping * 1.0 / s.formation.center_gain
+    worst = abs(res.radius_error[res.times >= 12.0]).max()
+    assert 0.5 * lag < worst < 1.5 * lag
+
+
+def test_three_dimensional_formation_converges_on_a_sphere() -> None:
+    """With plane = '3d' six followers settle at distance r from the leader in 3D, apart by >= 0.9 L."""
+    s = load("paper-fig3", ["followers=6", "formation.plane='3d'", "formation.radius=3.5",
+                            "initial.jitter=1.0", "duration=20"])
+    res = run(s)
+    m = summarize(res)
+    assert m["converged"] is True
+    z = res.states[-1, 1:, 2]
+    assert z.max() - z.min() > 0.2  # it used the third dimension

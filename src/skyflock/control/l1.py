@@ -64,7 +64,7 @@ class L1Params:
     sigma_bound: float = 500.0  # |sigmahat| <= sigma_bound [rad/s^2]
     projection_epsilon: float = 0.1  # eps of the projection operator [-]
     rate_bound: float = 5.0  # |x|_inf <= rate_bound [rad/s]: set the Lipschitz bound L covers
-    sigma_rate_bound: float = 2.0e4  # |d sigma/dt| bound [rad/s^3] used by the error bound
+    sigma_rate_bound: float = 5.0e4  # |d sigma/dt| bound [rad/s^3] used by the error bound
 
 
 @dataclass(frozen=True)

@@ -112,6 +112,8 @@ def summarize(res: Result) -> dict[str, Any]:
                     "formation_radius_error_final", "formation_radius_error_rms",
                     "min_follower_separation", "settling_time", "rate_controller")
             comp[name] = {k: m[k] for k in keys}
+            if "l1_prediction_error_max" in m:
+                comp[name]["l1_prediction_error_max"] = m["l1_prediction_error_max"]
             comp[name]["uncertainty_inertia"] = other.scenario.uncertainty.inertia
             if m["leader_tracking_error_rms"]:
                 comp[name]["leader_tracking_error_ratio"] = (
