@@ -35,7 +35,7 @@ def _prioritised(torque: Array, thrust: Array, params: QuadrotorParams) -> Array
     dp = torque[:, 0] / (2.0 * params.arm_length)
     dq = torque[:, 1] / (2.0 * params.arm_length)
     need = 2.0 * np.maximum(np.abs(dp), np.abs(dq))
-    s = np.where(need > span, span / np.where(need > 0.0, need, 1.0), 1.0)
+    s = np.where(need > span, span / np.maximum(need, span), 1.0)
     dp *= s
     dq *= s
     m = np.maximum(np.abs(dp), np.abs(dq))

@@ -36,6 +36,7 @@ from scipy.spatial import cKDTree
 Array = NDArray[np.float64]
 
 DENSE_LIMIT = 48  # below this many vehicles the dense pairwise sum is faster
+COINCIDENT = 1e-9  # [m] closer than this, two points have no direction: no force
 
 
 @dataclass(frozen=True)
@@ -67,11 +68,11 @@ def min_ring_radius(followers: int, spacing: float) -> float:
 
 
 def center_force(pos: Array, center: Array, radius: float, gain: float) -> Array:
-    """f_c = -K_c (d - r)/d (xi - xi_c), rows of (N, k). Zero where d = 0."""
+    """f_c = -K_c (d - r)/d (xi - xi_c), rows of (N, k). Zero where d < 1e-9 m."""
     diff = pos - center
     d = np.linalg.norm(diff, axis=1)
-    safe = np.where(d > 0.0, d, 1.0)
-    coef = np.where(d > 0.0, -gain * (d - radius) / safe, 0.0)
+    apart = d > COINCIDENT
+    coef = np.where(apart, -gain * (d - radius) / np.where(apart, d, 1.0), 0.0)
     return diff * coef[:, None]
 
 
@@ -92,7 +93,7 @@ def repulsive_force(pos: Array, spacing: float, gain: float, peers: Array | None
 
 
 def _coef(d: Array, spacing: float, gain: float) -> Array:
-    close = (d < spacing) & (d > 0.0)
+    close = (d < spacing) & (d > COINCIDENT)
     return np.where(close, gain * (spacing - d) / np.where(close, d, 1.0), 0.0)
 
 
