@@ -18,13 +18,13 @@ $(STAMP): pyproject.toml
 setup: $(STAMP)
 
 run: setup
-	$(BIN)/skyflock run paper-fig3 --out out/paper-fig3
+	$(BIN)/skyflock run paper-fig6 --out out/paper-fig6
 
 test: setup
 	$(BIN)/python -m pytest
 
 paper: setup
-	for s in paper-fig3 paper-fig7 paper-fig8 l1-torque-disturbance; do \
+	for s in paper-fig3 paper-fig5 paper-fig6 paper-fig7 paper-fig8 l1-torque-disturbance; do \
 		$(BIN)/skyflock run $$s --out out/$$s || exit 1; done
 
 clean:

@@ -132,3 +132,15 @@ def large_swarms(draw, min_n: int = 60, max_n: int = 200):
     pos[1] = pos[0]  # a coincident pair
     peers = pos + rng.normal(scale=0.1 * spacing, size=pos.shape)
     return pos, peers, spacing
+
+
+def raw_vehicle_states() -> st.SearchStrategy:
+    """VehicleState samples with arbitrary field values (NaN, inf, out-of-range ints)."""
+    from skyflock.comms.types import VehicleState
+
+    anyf = st.floats(allow_nan=True, allow_infinity=True)
+    vec = st.lists(anyf, min_size=3, max_size=3)
+    return st.builds(
+        VehicleState, st.integers(-(2**31), 2**31 - 1), st.integers(0, 2**32 - 1), anyf,
+        vec, vec, vec, vec, vec, st.integers(-128, 127), st.integers(-128, 127),
+    )

@@ -1,7 +1,5 @@
 """``python -m skyflock`` is the ``skyflock`` command."""
 
-import sys
+from .cli import entry
 
-from .cli import main
-
-sys.exit(main())
+entry()

@@ -7,6 +7,7 @@ and exit with status 2; no traceback.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import warnings
 from collections.abc import Sequence
@@ -85,9 +86,11 @@ def _run(args: argparse.Namespace) -> int:
         )
     total = scenario.duration * (1 + len(scenario.compare))
     bar, progress = _progress(total)
+    from .comms.dds_errors import TransportError
+
     try:
         res = run(scenario, progress=progress)
-    except SetupError as exc:
+    except (SetupError, TransportError) as exc:
         return _fail(str(exc))
     finally:
         if bar is not None:
@@ -133,5 +136,17 @@ def _print_summary(m: dict, out: Path) -> None:
     print(f"outputs in {out}/")
 
 
+def entry() -> None:
+    """Console-script entry: like main(), but a closed pipe (| head) is not an error."""
+    try:
+        code = main()
+        sys.stdout.flush()
+    except BrokenPipeError:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        code = 0
+    sys.exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    entry()

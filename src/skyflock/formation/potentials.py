@@ -82,11 +82,15 @@ def repulsive_force(pos: Array, spacing: float, gain: float, peers: Array | None
     ``pos`` are the vehicles' own positions; ``peers`` (same rows, same order)
     are the positions they are repelled from, as they know them (default: the
     same array). Row i of ``peers`` is vehicle i itself and is skipped.
+    ``peers`` may also be per receiver, shape (N, N, k): row i is what vehicle
+    i knows of every vehicle (NaN where it knows nothing; skipped).
     """
     peers = pos if peers is None else peers
     n = pos.shape[0]
     if n < 2:
         return np.zeros_like(pos)
+    if peers.ndim == 3:
+        return _repulsion_per_receiver(pos, peers, spacing, gain)
     if n <= DENSE_LIMIT:
         return _repulsion_dense(pos, peers, spacing, gain)
     return _repulsion_tree(pos, peers, spacing, gain)
@@ -102,6 +106,14 @@ def _repulsion_dense(pos: Array, peers: Array, spacing: float, gain: float) -> A
     d = np.sqrt(np.einsum("ijk,ijk->ij", diff, diff))
     np.fill_diagonal(d, np.inf)
     return np.einsum("ij,ijk->ik", _coef(d, spacing, gain), diff)
+
+
+def _repulsion_per_receiver(pos: Array, peers: Array, spacing: float, gain: float) -> Array:
+    diff = pos[:, None, :] - peers
+    d = np.sqrt(np.einsum("ijk,ijk->ij", diff, diff))
+    d = np.where(np.isfinite(d), d, np.inf)
+    np.fill_diagonal(d, np.inf)
+    return np.einsum("ij,ijk->ik", _coef(d, spacing, gain), np.nan_to_num(diff))
 
 
 def _repulsion_tree(pos: Array, peers: Array, spacing: float, gain: float) -> Array:
@@ -153,7 +165,7 @@ def formation_acceleration(
     u = np.zeros_like(pos)
     p, c = pos[:, :k], leader_pos[:, :k]
     u[:, :k] = center_force(p, c, prm.radius, prm.center_gain)
-    u[:, :k] += repulsive_force(p, prm.spacing, prm.repulsion_gain, peer_pos[:, :k])
+    u[:, :k] += repulsive_force(p, prm.spacing, prm.repulsion_gain, peer_pos[..., :k])
     if prm.damping_mode == "relative":
         u[:, :k] += -prm.damping * (vel[:, :k] - leader_vel[:, :k]) + leader_acc[:, :k]
     else:

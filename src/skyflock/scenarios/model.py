@@ -11,6 +11,7 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
+from ..comms.qos import QosProfile
 from ..control.cascade import CascadeParams
 from ..control.l1 import L1Params
 from ..dynamics.params import QuadrotorParams
@@ -59,6 +60,29 @@ class UncertaintyParams:
 
 
 @dataclass(frozen=True)
+class DdsParams:
+    qos: str = "qos2"  # qos1 | qos2 (Table 2) | custom (the [qos] section)
+    domain_id: int = 0  # DDS domain; runs are also isolated by a discovery tag of their own
+    tick_timeout: float = 0.05  # [s] wall time a lockstep tick waits for samples in flight
+    interface: str = "lo"  # network interface; anything but lo leaves this machine
+    position_bound: float = 1e4  # [m] samples beyond are rejected
+    speed_bound: float = 100.0  # [m/s] samples beyond are rejected
+    future_tolerance: float = 0.5  # [s] samples stamped further ahead are rejected
+
+
+@dataclass(frozen=True)
+class FailsafeParams:
+    timeout: float = 0.2  # [s] leader data older than this -> failsafe
+    action: str = "hold"  # hold (position, current altitude) | land
+    land_speed: float = 0.5  # [m/s] descent rate of "land"
+
+
+@dataclass(frozen=True)
+class FaultParams:
+    leader_silent: tuple[float, ...] = ()  # [start, end) [s]: the leader publishes nothing
+
+
+@dataclass(frozen=True)
 class OutputParams:
     record_rate: float = 100.0  # time-series sampling rate [Hz]
 
@@ -72,7 +96,7 @@ class Scenario:
     followers: int = 3
     duration: float = 30.0  # [s]
     seed: int = 0
-    transport: str = "ideal"
+    transport: str = "ideal"  # ideal (direct, paper Fig. 3) | dds (Cyclone DDS)
     compare: tuple[str, ...] = ()  # extra runs for comparison: "baseline", "nominal"
     vehicle: QuadrotorParams = field(default_factory=QuadrotorParams)
     physics: PhysicsParams = field(default_factory=PhysicsParams)
@@ -82,6 +106,10 @@ class Scenario:
     leader: LeaderParams = field(default_factory=LeaderParams)
     initial: InitialParams = field(default_factory=InitialParams)
     uncertainty: UncertaintyParams = field(default_factory=UncertaintyParams)
+    dds: DdsParams = field(default_factory=DdsParams)
+    qos: QosProfile = field(default_factory=QosProfile)
+    failsafe: FailsafeParams = field(default_factory=FailsafeParams)
+    faults: FaultParams = field(default_factory=FaultParams)
     output: OutputParams = field(default_factory=OutputParams)
 
     @property
@@ -90,11 +118,13 @@ class Scenario:
         return self.followers + 1
 
     def to_dict(self) -> dict[str, Any]:
-        """Nested plain dict with the TOML names (tuples become lists)."""
+        """Nested plain dict with the TOML names (tuples become lists, inf becomes "inf")."""
         return _plain(asdict(self))
 
 
 def _plain(v: Any) -> Any:
+    if isinstance(v, float) and v == float("inf"):
+        return "inf"  # JSON has no infinity; the loader reads "inf" back
     if isinstance(v, dict):
         return {k: _plain(x) for k, x in v.items()}
     if isinstance(v, (list, tuple)):

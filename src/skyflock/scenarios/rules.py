@@ -24,9 +24,12 @@ class Num:
     lo_open: bool = False
     hi_open: bool = False
     integer: bool = False
+    allow_inf: bool = False  # accept inf (meaning "infinite") above lo
 
     def describe(self) -> str:
         kind = "an integer" if self.integer else "a number"
+        if self.allow_inf:
+            return f"{kind} > {_fmt(self.lo)} or inf"
         if self.lo == -INF and self.hi == INF:
             return f"{kind} (finite)"
         if self.hi == INF:
@@ -38,6 +41,8 @@ class Num:
         return f"{kind} in {lb}{_fmt(self.lo)}, {_fmt(self.hi)}{rb}"
 
     def check(self, key: str, v: Any) -> float | int:
+        if self.allow_inf and v == "inf":
+            return INF
         if isinstance(v, bool) or not isinstance(v, (int, float)):
             raise ScenarioError(f"{key}: must be {self.describe()} (got {v!r})")
         if self.integer and not isinstance(v, int):
@@ -45,6 +50,8 @@ class Num:
                 raise ScenarioError(f"{key}: must be {self.describe()} (got {v!r})")
             v = int(v)
         if isinstance(v, float) and not math.isfinite(v):
+            if self.allow_inf and v == INF:
+                return v
             raise ScenarioError(f"{key}: must be {self.describe()} (got {v!r})")
         bad = (
             (v <= self.lo if self.lo_open else v < self.lo)
@@ -123,6 +130,24 @@ class Rows4:
 
 
 @dataclass(frozen=True)
+class Window:
+    def describe(self) -> str:
+        return "[] or [start, end] with 0 <= start < end (seconds)"
+
+    def check(self, key: str, v: Any) -> tuple[float, ...]:
+        ok = isinstance(v, (list, tuple)) and (
+            len(v) == 0 or (
+                len(v) == 2
+                and all(not isinstance(x, bool) and isinstance(x, (int, float)) for x in v)
+                and all(math.isfinite(x) for x in v) and 0 <= v[0] < v[1]
+            )
+        )
+        if not ok:
+            raise ScenarioError(f"{key}: must be {self.describe()} (got {v!r:.60})")
+        return tuple(float(x) for x in v)
+
+
+@dataclass(frozen=True)
 class Names:
     options: tuple[str, ...]
 
@@ -147,7 +172,7 @@ RULES: dict[str, Any] = {
     "followers": Num(1, 100_000, integer=True),
     "duration": Num(0.0, 86_400.0, lo_open=True),
     "seed": Num(0, 2**63 - 1, integer=True),
-    "transport": Choice(("ideal",)),
+    "transport": Choice(("ideal", "dds")),
     "compare": Names(("baseline", "nominal")),
     # [vehicle]: paper Table 1
     "vehicle.mass": Num(0.0, 1000.0, lo_open=True),
@@ -215,6 +240,30 @@ RULES: dict[str, Any] = {
     # [uncertainty]
     "uncertainty.inertia": Num(-0.9, 10.0),
     "uncertainty.torque": Vec3(10.0),
+    # [dds]
+    "dds.qos": Choice(("qos1", "qos2", "custom")),
+    "dds.domain_id": Num(0, 232, integer=True),
+    "dds.tick_timeout": Num(0.0, 10.0, lo_open=True),
+    "dds.interface": Text(64),
+    "dds.position_bound": Num(0.0, 1e7, lo_open=True),
+    "dds.speed_bound": Num(0.0, 1e4, lo_open=True),
+    "dds.future_tolerance": Num(0.0, 3600.0),
+    # [qos]: the "custom" profile
+    "qos.durability": Choice(("volatile", "transient_local")),
+    "qos.reliability": Choice(("best_effort", "reliable")),
+    "qos.max_blocking_time": Num(0.0, 60.0),
+    "qos.history": Choice(("keep_last", "keep_all")),
+    "qos.depth": Num(1, 100_000, integer=True),
+    "qos.deadline": Num(0.0, lo_open=True, allow_inf=True),
+    "qos.liveliness": Choice(("automatic", "manual_by_participant", "manual_by_topic")),
+    "qos.lease": Num(0.0, lo_open=True, allow_inf=True),
+    "qos.lifespan": Num(0.0, lo_open=True, allow_inf=True),
+    # [failsafe]
+    "failsafe.timeout": Num(0.0, 3600.0, lo_open=True),
+    "failsafe.action": Choice(("hold", "land")),
+    "failsafe.land_speed": Num(0.0, 10.0, lo_open=True),
+    # [faults]
+    "faults.leader_silent": Window(),
     # [output]
     "output.record_rate": Num(0.1, 100_000.0),
 }

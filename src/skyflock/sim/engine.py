@@ -25,7 +25,6 @@ from collections.abc import Callable
 import numpy as np
 
 from ..comms.contracts import SwarmSnapshot, Transport
-from ..comms.ideal import IdealTransport
 from ..control import (
     BaselineRateController,
     L1RateController,
@@ -46,8 +45,10 @@ from ..scenarios.model import Scenario
 from .modes import Mode
 from .result import Result
 from .setup import build_trajectory, initial_state
+from .transports import make_transport
 
 Progress = Callable[[float], None]
+FAILSAFE_MODE = {"hold": Mode.HOLD, "land": Mode.LAND}
 POSITION_LIMIT = 1e5  # [m] beyond this a run is declared diverged
 
 
@@ -63,7 +64,6 @@ def simulate(
     outer_div = int(round(s.physics.rate / s.control.outer_rate))
     rec_div = max(1, int(round(s.physics.rate / s.output.record_rate)))
     n_rec = steps // rec_div + 1
-    transport = transport or IdealTransport(nf)
 
     model_inertia = q.inertia
     true_inertia = np.tile(model_inertia * (1.0 + s.uncertainty.inertia), (n, 1))
@@ -81,6 +81,10 @@ def simulate(
     modes = np.full(n, Mode.FORMATION, dtype=np.int8)
     modes[0] = Mode.TRACK
     horizontal = s.formation.plane == "horizontal"
+    hold_pos = np.zeros((nf, 3))
+    in_failsafe = np.zeros(nf, dtype=bool)
+    failsafe_time = 0.0  # follower-seconds spent in failsafe
+    transport = transport or make_transport(s)
 
     rec_t = np.zeros(n_rec)
     rec_x = np.zeros((n_rec, n, 12))
@@ -121,16 +125,28 @@ def simulate(
                     ref_acc[None], s.control,
                 )[0]
                 fpos, fvel = state[1:, POS], state[1:, VEL]
+                lost = ~(np.isfinite(view.leader_age) & (view.leader_age <= s.failsafe.timeout))
+                entering = lost & ~in_failsafe
+                hold_pos[entering] = fpos[entering]
+                in_failsafe = lost
+                failsafe_time += float(np.count_nonzero(lost)) / s.control.outer_rate
+                modes[1:] = np.where(lost, FAILSAFE_MODE[s.failsafe.action], Mode.FORMATION)
+                lp = np.where(lost[:, None], fpos, view.leader_position)
                 u = formation_acceleration(
-                    fpos, fvel, view.leader_position, view.leader_velocity,
-                    view.leader_acceleration, view.peer_position, s.formation,
+                    fpos, fvel, lp, np.nan_to_num(view.leader_velocity),
+                    np.nan_to_num(view.leader_acceleration), view.peer_position, s.formation,
                 )
                 if horizontal:
-                    z_ref = view.leader_position[:, 2] + s.formation.altitude_offset
+                    z_ref = lp[:, 2] + s.formation.altitude_offset
                     u[:, 2] = (
                         s.control.kp * (z_ref - fpos[:, 2])
-                        + s.control.kd * (view.leader_velocity[:, 2] - fvel[:, 2])
+                        + s.control.kd * (np.nan_to_num(view.leader_velocity[:, 2]) - fvel[:, 2])
                     )
+                if np.any(lost):
+                    u[lost] = _failsafe_acceleration(fpos[lost], fvel[lost], hold_pos[lost], s)
+                    if s.failsafe.action == "land":
+                        hold_pos[lost, 2] = np.maximum(
+                            hold_pos[lost, 2] - s.failsafe.land_speed / s.control.outer_rate, 0.0)
                 a_des[1:] = u
                 thrust, euler_des = thrust_and_attitude(
                     a_des, yaw, state[:, VEL], state[:, EULER], q, s.control
@@ -181,8 +197,11 @@ def simulate(
     except KeyboardInterrupt:
         exit_status = f"interrupted at t={k * dt:.3f} s"
     finally:
+        stats = transport.statistics() if hasattr(transport, "statistics") else {}
         transport.close()
+    comm = dict(stats, failsafe_time=failsafe_time) if stats or failsafe_time else {}
     return Result(
+        comm=comm,
         scenario=s, times=rec_t[:r_i], states=rec_x[:r_i], reference=rec_ref[:r_i],
         modes=rec_mode[:r_i], radius_error=rec_rad[:r_i], prediction_error=rec_pe[:r_i],
         lyapunov=rec_v[:r_i], attitude_error=rec_att[:r_i], separation=rec_sep[:r_i],
@@ -191,3 +210,12 @@ def simulate(
         exit_status=exit_status, analysis=analysis if s.control.rate_controller == "l1" else None,
         wall_time=time.perf_counter() - t_wall,
     )
+
+
+def _failsafe_acceleration(pos: np.ndarray, vel: np.ndarray, hold: np.ndarray, s: Scenario) -> np.ndarray:
+    """PD to the held point (hold: where the link was lost; land: that point sinking)."""
+    zero = np.zeros_like(pos)
+    target_vel = zero.copy()
+    if s.failsafe.action == "land":
+        target_vel[:, 2] = np.where(hold[:, 2] > 0.0, -s.failsafe.land_speed, 0.0)
+    return position_pd(pos, vel, hold, target_vel, zero, s.control)

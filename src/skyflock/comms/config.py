@@ -1,0 +1,37 @@
+"""Cyclone DDS configuration: loopback only by default.
+
+The default binds the loopback interface, disables multicast and lists
+127.0.0.1 as the only unicast peer, so discovery and data never leave the
+machine. A discovery tag isolates concurrent runs on one machine. For a real
+multi-host deployment pass ``--interface NAME`` (peers then come from
+``peers``), or a complete XML of your own with ``xml``.
+"""
+
+from __future__ import annotations
+
+import os
+import secrets
+from xml.sax.saxutils import escape
+
+
+def cyclone_xml(
+    tag: str | None = None, interface: str = "lo", peers: tuple[str, ...] = ("127.0.0.1",),
+    max_participants: int = 120, multicast: bool = False, extra_internal: str = "",
+) -> str:
+    """A <CycloneDDS> document for ``Domain(domain_id, xml)``."""
+    peer_xml = "".join(f'<Peer address="{escape(p)}"/>' for p in peers)
+    tag_xml = f"<Tag>{escape(tag)}</Tag>" if tag else ""
+    internal = f"<Internal>{extra_internal}</Internal>" if extra_internal else ""
+    return (
+        '<CycloneDDS><Domain id="any"><General><Interfaces>'
+        f'<NetworkInterface name="{escape(interface)}"/></Interfaces>'
+        f"<AllowMulticast>{'true' if multicast else 'false'}</AllowMulticast></General>"
+        "<Discovery><ParticipantIndex>auto</ParticipantIndex>"
+        f"<MaxAutoParticipantIndex>{int(max_participants)}</MaxAutoParticipantIndex>"
+        f"<Peers>{peer_xml}</Peers>{tag_xml}</Discovery>{internal}</Domain></CycloneDDS>"
+    )
+
+
+def new_tag() -> str:
+    """A discovery tag unique to this run."""
+    return f"skyflock-{os.getpid()}-{secrets.token_hex(4)}"

@@ -1,0 +1,229 @@
+"""The ``dds`` transport: every vehicle state goes through Eclipse Cyclone DDS.
+
+In-process lockstep use: each vehicle gets its own DomainParticipant, a
+writer of ``skyflock_vehicle_state`` and (followers) a reader of it; the
+leader also writes ``FormationConfig`` with TRANSIENT_LOCAL durability, which
+each follower reads at start. A comm tick writes every vehicle's state
+stamped with *sim* time, then waits (bounded by ``tick_timeout`` of wall
+time) until each follower's reader has the tick's samples from every other
+vehicle, so what a run delivers depends on the QoS and the network, not on
+thread scheduling. Ages (tick time - stamp) are in sim time. Every sample
+passes the validator before it can reach a controller.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections import Counter
+from dataclasses import dataclass, field
+
+import numpy as np
+from cyclonedds.core import Policy, Qos
+from cyclonedds.domain import Domain, DomainParticipant
+from cyclonedds.pub import DataWriter
+from cyclonedds.sub import DataReader
+from cyclonedds.topic import Topic
+
+from .config import cyclone_xml, new_tag
+from .dds_errors import TransportError
+from .contracts import SwarmSnapshot, SwarmView
+from .qos import CONFIG_QOS, QosProfile
+from .types import FORMATION_CONFIG_TOPIC, VEHICLE_STATE_TOPIC, FormationConfig, VehicleState
+from .validate import SampleValidator, ValidationLimits
+
+
+def close(*entities) -> None:
+    """Delete DDS entities now (children first is not needed: a participant takes its own)."""
+    for e in entities:
+        if e is not None:
+            e.__del__()
+
+
+@dataclass
+class LinkStats:
+    """Statistics of one publisher -> subscriber link."""
+
+    received: int = 0
+    lost: int = 0  # from gaps in the sequence numbers
+    deadline_misses: int = 0  # gaps between received stamps longer than the deadline
+    ages: list[float] = field(default_factory=list)
+    last_seq: int | None = None
+    last_stamp: float | None = None
+
+    def summary(self) -> dict:
+        a = np.asarray(self.ages) if self.ages else np.zeros(1)
+        return {
+            "received": self.received, "lost": self.lost, "deadline_misses": self.deadline_misses,
+            "sample_age_p50": float(np.percentile(a, 50)),
+            "sample_age_p99": float(np.percentile(a, 99)),
+            "sample_age_max": float(a.max()),
+        }
+
+
+@dataclass(frozen=True)
+class DdsSettings:
+    profile: QosProfile
+    profile_name: str
+    domain_id: int = 0
+    tick_timeout: float = 0.05  # [s] wall time a tick waits for samples in flight
+    discovery_timeout: float = 10.0  # [s] wall time to wait for every reader to match
+    interface: str = "lo"
+    limits: ValidationLimits = ValidationLimits()
+    xml: str | None = None  # a complete Cyclone configuration instead of the default
+    leader_silent: tuple[float, ...] = ()  # [start, end) sim seconds: the leader does not write
+
+
+class DdsTransport:
+    """Lockstep DDS exchange between N in-process participants (index 0 = leader)."""
+
+    name = "dds"
+
+    def __init__(self, vehicles: int, settings: DdsSettings, config: FormationConfig) -> None:
+        self.n = vehicles
+        self.settings = settings
+        self.tag = new_tag()
+        xml = settings.xml or cyclone_xml(self.tag, settings.interface,
+                                          max_participants=max(120, vehicles + 20))
+        try:
+            self.domain = Domain(settings.domain_id, xml)
+        except Exception as exc:  # the C layer reports a bad config as a generic error
+            raise TransportError(f"dds: cannot create domain {settings.domain_id}: {exc}") from None
+        qos = settings.profile.to_qos()
+        cqos = CONFIG_QOS.to_qos()
+        self.parts = [DomainParticipant(settings.domain_id) for _ in range(vehicles)]
+        self.topics = [Topic(p, VEHICLE_STATE_TOPIC, VehicleState, qos=qos) for p in self.parts]
+        self.writers = [DataWriter(p, t, qos=qos) for p, t in zip(self.parts, self.topics, strict=True)]
+        rqos = Qos(*qos, Policy.IgnoreLocal.Participant)  # a vehicle does not hear itself
+        self.readers = [None] + [DataReader(self.parts[i], self.topics[i], qos=rqos)
+                                 for i in range(1, vehicles)]
+        ctopic = Topic(self.parts[0], FORMATION_CONFIG_TOPIC, FormationConfig, qos=cqos)
+        self.config_writer = DataWriter(self.parts[0], ctopic, qos=cqos)
+        self.config_writer.write(config)
+        self.config_topics = [Topic(self.parts[i], FORMATION_CONFIG_TOPIC, FormationConfig, qos=cqos)
+                              for i in range(1, vehicles)]
+        self.config_readers = [DataReader(self.parts[i], t, qos=cqos)
+                               for i, t in zip(range(1, vehicles), self.config_topics, strict=True)]
+        self.seq = [0] * vehicles
+        self.sent = [0] * vehicles
+        self.validators = [SampleValidator(vehicles, own_id=i, limits=settings.limits)
+                           for i in range(vehicles)]
+        self.links: dict[tuple[int, int], LinkStats] = {
+            (i, j): LinkStats() for j in range(1, vehicles) for i in range(vehicles) if i != j
+        }
+        nf = vehicles - 1
+        self.known = np.full((vehicles, vehicles, 9), np.nan)  # receiver, sender, pos/vel/acc
+        self.known_stamp = np.full((vehicles, vehicles), -math.inf)
+        self.events: Counter = Counter()
+        self.config_received = [None] * nf
+        self._wait_for_discovery()
+
+    def _wait_for_discovery(self) -> None:
+        end = time.perf_counter() + self.settings.discovery_timeout
+        while time.perf_counter() < end:
+            if all(r.get_subscription_matched_status().current_count >= self.n - 1
+                   for r in self.readers[1:]):
+                break
+            time.sleep(0.002)
+        else:
+            raise TransportError(
+                f"dds: readers did not match all {self.n - 1} writers within "
+                f"{self.settings.discovery_timeout:g} s (incompatible QoS or no loopback?)"
+            )
+        for i, r in enumerate(self.config_readers):
+            got = r.take(N=4)
+            if got:
+                self.config_received[i] = got[-1]
+
+    def exchange(self, snapshot: SwarmSnapshot) -> SwarmView:
+        t = snapshot.stamp
+        win = self.settings.leader_silent
+        silent = {0} if win and win[0] <= t < win[1] else set()
+        for i in range(self.n):
+            if i in silent:
+                continue
+            self.seq[i] += 1
+            self.writers[i].write(VehicleState(
+                vehicle_id=i, seq=self.seq[i], stamp=t,
+                position=snapshot.position[i].tolist(), velocity=snapshot.velocity[i].tolist(),
+                acceleration=snapshot.acceleration[i].tolist(), attitude=snapshot.euler[i].tolist(),
+                rates=snapshot.rates[i].tolist(), role=0 if i == 0 else 1,
+                mode=int(snapshot.mode[i]),
+            ))
+            self.sent[i] += 1
+        pending = set(range(1, self.n))
+        got = dict.fromkeys(pending, 0)
+        end = time.perf_counter() + self.settings.tick_timeout
+        while pending:
+            for j in tuple(pending):
+                got[j] += self._drain(j, t)
+                if got[j] >= self.n - 1 - len(silent):
+                    pending.discard(j)
+            if not pending or time.perf_counter() > end:
+                break
+            time.sleep(0.0001)
+        return self._view(t)
+
+    def _drain(self, j: int, now: float) -> int:
+        """Take everything follower j's reader holds; return how many fresh samples (stamp == now)."""
+        fresh = 0
+        validator = self.validators[j]
+        for s in self.readers[j].take(N=1024):
+            if validator.check(s, now, s.sample_info.publication_handle) is not None:
+                continue
+            link = self.links[(s.vehicle_id, j)]
+            if link.last_seq is not None and s.seq > link.last_seq + 1:
+                link.lost += s.seq - link.last_seq - 1
+            dl = self.settings.profile.deadline
+            if link.last_stamp is not None and math.isfinite(dl) and s.stamp - link.last_stamp > dl:
+                link.deadline_misses += 1
+            link.last_seq, link.last_stamp = s.seq, s.stamp
+            link.received += 1
+            link.ages.append(now - s.stamp)
+            if s.stamp >= self.known_stamp[j, s.vehicle_id]:
+                self.known[j, s.vehicle_id] = (*s.position, *s.velocity, *s.acceleration)
+                self.known_stamp[j, s.vehicle_id] = s.stamp
+            if s.stamp == now:
+                fresh += 1
+        return fresh
+
+    def _view(self, t: float) -> SwarmView:
+        lead = self.known[1:, 0]
+        age = t - self.known_stamp[1:, 0]
+        peers = self.known[1:, 1:, 0:3]
+        return SwarmView(
+            leader_position=lead[:, 0:3], leader_velocity=lead[:, 3:6],
+            leader_acceleration=lead[:, 6:9], leader_age=age,
+            leader_fresh=np.isfinite(age) & (age <= 0.0), peer_position=peers,
+        )
+
+    def statistics(self) -> dict:
+        links = {f"{i}->{j}": s.summary() for (i, j), s in self.links.items()}
+        ages = [a for s in self.links.values() for a in s.ages]
+        rejected: Counter = Counter()
+        for v in self.validators:
+            rejected.update(v.rejected)
+        total_recv = sum(s.received for s in self.links.values())
+        expected = sum(self.sent[i] for i in range(self.n)) * (self.n - 1) - sum(
+            self.sent[j] for j in range(1, self.n))  # every follower hears every other vehicle
+        a = np.asarray(ages) if ages else np.zeros(1)
+        return {
+            "transport": "dds",
+            "qos": self.settings.profile_name,
+            "qos_profile": self.settings.profile.__dict__,
+            "sent": sum(self.sent),
+            "received": total_recv,
+            "lost": sum(s.lost for s in self.links.values()),
+            "delivered_fraction": total_recv / expected if expected else 1.0,
+            "deadline_misses": sum(s.deadline_misses for s in self.links.values()),
+            "sample_age_p50": float(np.percentile(a, 50)),
+            "sample_age_p99": float(np.percentile(a, 99)),
+            "rejected": dict(rejected),
+            "formation_config_received": sum(c is not None for c in self.config_received),
+            "links": links,
+        }
+
+    def close(self) -> None:
+        close(*self.parts)
+        close(self.domain)
+        self.parts = []

@@ -1,0 +1,31 @@
+"""Pick the transport a scenario names."""
+
+from __future__ import annotations
+
+from ..comms.contracts import Transport
+from ..comms.ideal import IdealTransport
+from ..scenarios.model import Scenario
+
+
+def make_transport(s: Scenario) -> Transport:
+    if s.transport == "ideal":
+        return IdealTransport(s.followers, s.faults.leader_silent)
+    from ..comms.dds import DdsSettings, DdsTransport
+    from ..comms.qos import PROFILES
+    from ..comms.types import FormationConfig
+    from ..comms.validate import ValidationLimits
+
+    profile = s.qos if s.dds.qos == "custom" else PROFILES[s.dds.qos]
+    settings = DdsSettings(
+        profile=profile, profile_name=s.dds.qos, domain_id=s.dds.domain_id,
+        tick_timeout=s.dds.tick_timeout, interface=s.dds.interface,
+        limits=ValidationLimits(s.dds.position_bound, s.dds.speed_bound, s.dds.future_tolerance),
+        leader_silent=s.faults.leader_silent,
+    )
+    f = s.formation
+    config = FormationConfig(
+        leader_id=0, radius=f.radius, spacing=f.spacing, center_gain=f.center_gain,
+        repulsion_gain=f.repulsion_gain, damping=f.damping, damping_mode=f.damping_mode,
+        plane=f.plane, altitude_offset=f.altitude_offset, shape="ring",
+    )
+    return DdsTransport(s.vehicles, settings, config)
