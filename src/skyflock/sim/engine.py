@@ -17,7 +17,6 @@ the horizontal plane (paper) the follower's altitude is held by the PD loop
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import time
 from collections.abc import Callable
@@ -25,30 +24,18 @@ from collections.abc import Callable
 import numpy as np
 
 from ..comms.contracts import SwarmSnapshot, Transport
-from ..control import (
-    BaselineRateController,
-    L1RateController,
-    analyse,
-    design,
-    lyapunov_value,
-    position_pd,
-    rate_reference,
-    thrust_and_attitude,
-    true_sigma,
-)
-from ..control.allocation import allocate
-from ..dynamics import EULER, POS, RATES, VEL, RotorInputs, derivative, rk4_step, saturate
+from ..control import analyse, lyapunov_value
+from ..dynamics import EULER, POS, RATES, VEL
 from ..dynamics.rotations import wrap_angle
-from ..formation import formation_acceleration
 from ..metrics.geometry import min_pairwise_distance, radius_errors
 from ..scenarios.model import Scenario
 from .modes import Mode
 from .result import Result
 from .setup import build_trajectory, initial_state
+from .stepper import FollowerGuard, InnerLoop, follower_acceleration, leader_acceleration
 from .transports import make_transport
 
 Progress = Callable[[float], None]
-FAILSAFE_MODE = {"hold": Mode.HOLD, "land": Mode.LAND}
 POSITION_LIMIT = 1e5  # [m] beyond this a run is declared diverged
 
 
@@ -65,25 +52,13 @@ def simulate(
     rec_div = max(1, int(round(s.physics.rate / s.output.record_rate)))
     n_rec = steps // rec_div + 1
 
-    model_inertia = q.inertia
-    true_inertia = np.tile(model_inertia * (1.0 + s.uncertainty.inertia), (n, 1))
-    l1d = design(s.l1, model_inertia, dt)
-    analysis = analyse(s.l1, q, model_inertia, true_inertia[0])
-    if s.control.rate_controller == "l1":
-        ctrl = L1RateController(l1d)
-    else:
-        ctrl = BaselineRateController(s.l1.reference_pole, model_inertia, q.drag_rotational)
-    disturbance = np.asarray(s.uncertainty.torque) if any(s.uncertainty.torque) else None
     traj = build_trajectory(s.leader)
     state = initial_state(s, traj)
-    cstate = ctrl.initial_state(state[:, RATES])
-    yaw = np.full(n, math.radians(s.leader.yaw_deg))
+    inner = InnerLoop(s, state)
+    analysis = analyse(s.l1, q, q.inertia, inner.true_inertia[0])
     modes = np.full(n, Mode.FORMATION, dtype=np.int8)
     modes[0] = Mode.TRACK
-    horizontal = s.formation.plane == "horizontal"
-    hold_pos = np.zeros((nf, 3))
-    in_failsafe = np.zeros(nf, dtype=bool)
-    failsafe_time = 0.0  # follower-seconds spent in failsafe
+    guard = FollowerGuard(nf)
     transport = transport or make_transport(s)
 
     rec_t = np.zeros(n_rec)
@@ -96,9 +71,6 @@ def simulate(
     rec_att = np.zeros((n_rec, n))
     rec_sep = np.zeros(n_rec)
 
-    applied = None
-    thrust = np.full(n, q.hover_thrust)
-    euler_des = state[:, EULER].copy()
     a_des = np.zeros((n, 3))
     ref_pos = state[0, POS].copy()
     min_sep = math.inf
@@ -107,65 +79,30 @@ def simulate(
     sig_rate_max = 0.0
     sig_prev = None
     exit_status = "completed"
+    stats: dict = {}
     r_i = 0
     k = 0
     try:
         for k in range(steps + 1):
             t = k * dt
             if k % outer_div == 0:
-                ref_pos, ref_vel, ref_acc = traj.sample(t)
+                ref = traj.sample(t)
+                ref_pos = ref[0]
                 snap = SwarmSnapshot(
                     t, state[:, POS], state[:, VEL], a_des.copy(), state[:, EULER],
                     state[:, RATES], modes.copy(),
                 )
                 view = transport.exchange(snap)
                 a_des = np.empty((n, 3))
-                a_des[0] = position_pd(
-                    state[:1, POS], state[:1, VEL], ref_pos[None], ref_vel[None],
-                    ref_acc[None], s.control,
-                )[0]
-                fpos, fvel = state[1:, POS], state[1:, VEL]
-                lost = ~(np.isfinite(view.leader_age) & (view.leader_age <= s.failsafe.timeout))
-                entering = lost & ~in_failsafe
-                hold_pos[entering] = fpos[entering]
-                in_failsafe = lost
-                failsafe_time += float(np.count_nonzero(lost)) / s.control.outer_rate
-                modes[1:] = np.where(lost, FAILSAFE_MODE[s.failsafe.action], Mode.FORMATION)
-                lp = np.where(lost[:, None], fpos, view.leader_position)
-                u = formation_acceleration(
-                    fpos, fvel, lp, np.nan_to_num(view.leader_velocity),
-                    np.nan_to_num(view.leader_acceleration), view.peer_position, s.formation,
-                )
-                if horizontal:
-                    z_ref = lp[:, 2] + s.formation.altitude_offset
-                    u[:, 2] = (
-                        s.control.kp * (z_ref - fpos[:, 2])
-                        + s.control.kd * (np.nan_to_num(view.leader_velocity[:, 2]) - fvel[:, 2])
-                    )
-                if np.any(lost):
-                    u[lost] = _failsafe_acceleration(fpos[lost], fvel[lost], hold_pos[lost], s)
-                    if s.failsafe.action == "land":
-                        hold_pos[lost, 2] = np.maximum(
-                            hold_pos[lost, 2] - s.failsafe.land_speed / s.control.outer_rate, 0.0)
-                a_des[1:] = u
-                thrust, euler_des = thrust_and_attitude(
-                    a_des, yaw, state[:, VEL], state[:, EULER], q, s.control
-                )
+                a_des[0] = leader_acceleration(s, state[:1], ref)[0]
+                modes[1:] = guard.update(s, state[1:, POS], view.leader_age, 1.0 / s.control.outer_rate)
+                a_des[1:] = follower_acceleration(s, state[1:], view, guard)
+                inner.set_acceleration(state, a_des)
                 if nf > 1:
-                    min_sep = min(min_sep, min_pairwise_distance(fpos))
-            rates = state[:, RATES]
-            rr = rate_reference(state[:, EULER], euler_des, s.control)
-            prev = cstate
-            cstate, tau = ctrl.update(cstate, rates, rr, dt, applied)
-            forces = saturate(allocate(tau, thrust, q), q)
-            inputs = RotorInputs.from_forces(forces, q)
-            applied = inputs.torque
-            if disturbance is not None:
-                inputs = dataclasses.replace(inputs, torque=inputs.torque + disturbance)
-            pe = float(np.max(np.abs(cstate.x_tilde)))
-            pe_max = max(pe_max, pe)
-            deriv = derivative(state, inputs, q, true_inertia)
-            sigma = true_sigma(l1d, deriv[:, RATES], applied)  # disturbance included
+                    min_sep = min(min_sep, min_pairwise_distance(state[1:, POS]))
+            inner.control(state)
+            cstate, sigma = inner.cstate, inner.sigma
+            pe_max = max(pe_max, float(np.max(np.abs(cstate.x_tilde))))
             sig_max = max(sig_max, float(np.max(np.linalg.norm(sigma, axis=1))))
             if sig_prev is not None:
                 rate_now = np.linalg.norm(sigma - sig_prev, axis=1) / dt
@@ -178,10 +115,10 @@ def simulate(
                 rec_mode[r_i] = modes
                 rec_rad[r_i] = radius_errors(state, s.formation)
                 rec_pe[r_i] = np.max(np.abs(cstate.x_tilde), axis=1)
-                rec_att[r_i] = np.linalg.norm(wrap_angle(euler_des - state[:, EULER]), axis=1)
-                if isinstance(ctrl, L1RateController):
+                rec_att[r_i] = np.linalg.norm(wrap_angle(inner.euler_des - state[:, EULER]), axis=1)
+                if inner.is_l1:
                     rec_v[r_i] = lyapunov_value(
-                        l1d, cstate.x_tilde, prev.theta_hat, prev.sigma_hat,
+                        inner.design, cstate.x_tilde, inner.prev.theta_hat, inner.prev.sigma_hat,
                         np.zeros_like(sigma), sigma,
                     )
                 rec_sep[r_i] = min_pairwise_distance(state[1:, POS]) if nf > 1 else math.inf
@@ -190,7 +127,7 @@ def simulate(
                     progress(t)
             if k == steps:
                 break
-            state = rk4_step(state, inputs, q, true_inertia, dt)
+            state = inner.advance(state)
             if not np.all(np.isfinite(state)) or np.max(np.abs(state[:, POS])) > POSITION_LIMIT:
                 exit_status = f"diverged: state left the finite range at t={t + dt:.3f} s"
                 break
@@ -199,23 +136,13 @@ def simulate(
     finally:
         stats = transport.statistics() if hasattr(transport, "statistics") else {}
         transport.close()
-    comm = dict(stats, failsafe_time=failsafe_time) if stats or failsafe_time else {}
+    comm = dict(stats, failsafe_time=guard.failsafe_time) if stats or guard.failsafe_time else {}
     return Result(
-        comm=comm,
-        scenario=s, times=rec_t[:r_i], states=rec_x[:r_i], reference=rec_ref[:r_i],
+        comm=comm, scenario=s, times=rec_t[:r_i], states=rec_x[:r_i], reference=rec_ref[:r_i],
         modes=rec_mode[:r_i], radius_error=rec_rad[:r_i], prediction_error=rec_pe[:r_i],
         lyapunov=rec_v[:r_i], attitude_error=rec_att[:r_i], separation=rec_sep[:r_i],
         min_separation_run=min_sep if nf > 1 else math.inf,
         prediction_error_max=pe_max, sigma_max=sig_max, sigma_rate_max=sig_rate_max,
-        exit_status=exit_status, analysis=analysis if s.control.rate_controller == "l1" else None,
+        exit_status=exit_status, analysis=analysis if inner.is_l1 else None,
         wall_time=time.perf_counter() - t_wall,
     )
-
-
-def _failsafe_acceleration(pos: np.ndarray, vel: np.ndarray, hold: np.ndarray, s: Scenario) -> np.ndarray:
-    """PD to the held point (hold: where the link was lost; land: that point sinking)."""
-    zero = np.zeros_like(pos)
-    target_vel = zero.copy()
-    if s.failsafe.action == "land":
-        target_vel[:, 2] = np.where(hold[:, 2] > 0.0, -s.failsafe.land_speed, 0.0)
-    return position_pd(pos, vel, hold, target_vel, zero, s.control)
