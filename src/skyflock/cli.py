@@ -34,6 +34,28 @@ def build_parser() -> argparse.ArgumentParser:
                    help="override a scenario key, e.g. --set formation.radius=4 (repeatable)")
     r.add_argument("--no-plots", action="store_true", help="skip the figures")
     sub.add_parser("scenarios", help="list the built-in scenarios")
+    a = sub.add_parser("agent", help="fly one vehicle in real time in this process (over DDS)")
+    a.add_argument("scenario")
+    a.add_argument("--id", type=int, required=True, help="vehicle id: 0 = leader, 1..N followers")
+    a.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
+    a.add_argument("--tag", default=None, help="DDS discovery tag shared by the swarm")
+    a.add_argument("--start-at", type=float, default=None, help="common start, UNIX time [s]")
+    a.add_argument("--out", type=Path, default=Path("out/agents"))
+    a.add_argument("--interface", default="lo", help="network interface (default lo: this machine only)")
+    la = sub.add_parser("launch", help="run the leader and every follower as separate processes")
+    la.add_argument("scenario")
+    la.add_argument("--out", type=Path, default=None)
+    la.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
+    la.add_argument("--no-plots", action="store_true")
+    la.add_argument("--interface", default="lo", help="network interface (default lo: this machine only)")
+    m = sub.add_parser("monitor", help="show a live table of a running swarm")
+    m.add_argument("--from", dest="launch_dir", type=Path, default=None,
+                   help="a launch output folder (reads its launch.json for tag and domain)")
+    m.add_argument("--tag", default=None)
+    m.add_argument("--domain", type=int, default=0)
+    m.add_argument("--interface", default="lo")
+    m.add_argument("--duration", type=float, default=float("inf"), help="stop after this many s")
+    m.add_argument("--once", action="store_true", help="print one table once vehicles are seen")
     return p
 
 
@@ -43,6 +65,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         return _scenarios()
     if args.command == "run":
         return _run(args)
+    if args.command == "agent":
+        return _agent(args)
+    if args.command == "launch":
+        return _launch(args)
+    if args.command == "monitor":
+        return _monitor(args)
     build_parser().print_help()
     return EXIT_USAGE
 
@@ -98,6 +126,52 @@ def _run(args: argparse.Namespace) -> int:
     metrics = write_outputs(res, out, plots=not args.no_plots)
     _print_summary(metrics, out)
     return 0 if not metrics["exit_status"].startswith(("diverged", "ground")) else 1
+
+
+def _agent(args: argparse.Namespace) -> int:
+    from .comms.dds_errors import TransportError
+    from .distributed.agent import run_agent
+    from .scenarios import ScenarioError, load
+
+    try:
+        scenario = load(args.scenario, args.overrides)
+        status = run_agent(scenario, args.id, args.tag, args.start_at, args.out, args.interface)
+    except (ScenarioError, TransportError, ValueError) as exc:
+        return _fail(str(exc))
+    print(f"vehicle {args.id}: {status}")
+    return 0 if status == "completed" or status.startswith("stopped") else 1
+
+
+def _launch(args: argparse.Namespace) -> int:
+    from .distributed.launch import launch
+    from .scenarios import ScenarioError, load
+    from .sim.runner import write_outputs
+
+    try:
+        scenario = load(args.scenario, args.overrides)
+    except ScenarioError as exc:
+        return _fail(str(exc))
+    out = args.out or Path("out") / f"{scenario.name}-launch"
+    res = launch(scenario, args.scenario, args.overrides, out, args.interface)
+    metrics = write_outputs(res, out, plots=not args.no_plots)
+    _print_summary(metrics, out)
+    return 0 if metrics["exit_status"] == "completed" else 1
+
+
+def _monitor(args: argparse.Namespace) -> int:
+    import json
+
+    from .distributed.monitor import monitor
+
+    tag, domain = args.tag, args.domain
+    if args.launch_dir is not None:
+        try:
+            info = json.loads((args.launch_dir / "launch.json").read_text())
+        except (OSError, ValueError) as exc:
+            return _fail(f"--from: cannot read {args.launch_dir / 'launch.json'} ({exc})")
+        tag, domain = info["tag"], info["domain_id"]
+    monitor(domain, tag, args.interface, args.duration, once=args.once)
+    return 0
 
 
 def _progress(total: float):

@@ -169,6 +169,8 @@ class DdsTransport:
         fresh = 0
         validator = self.validators[j]
         for s in self.readers[j].take(N=1024):
+            if not s.sample_info.valid_data:  # dispose/unregister notices carry no state
+                continue
             if validator.check(s, now, s.sample_info.publication_handle) is not None:
                 continue
             link = self.links[(s.vehicle_id, j)]

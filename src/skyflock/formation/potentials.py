@@ -83,14 +83,16 @@ def repulsive_force(pos: Array, spacing: float, gain: float, peers: Array | None
     are the positions they are repelled from, as they know them (default: the
     same array). Row i of ``peers`` is vehicle i itself and is skipped.
     ``peers`` may also be per receiver, shape (N, N, k): row i is what vehicle
-    i knows of every vehicle (NaN where it knows nothing; skipped).
+    i knows of every vehicle (NaN where it knows nothing; skipped); when it
+    is square its diagonal (a vehicle itself) is skipped, otherwise the caller
+    marks the receiver's own entry NaN (an agent that flies one vehicle).
     """
     peers = pos if peers is None else peers
+    if peers.ndim == 3:
+        return _repulsion_per_receiver(pos, peers, spacing, gain)
     n = pos.shape[0]
     if n < 2:
         return np.zeros_like(pos)
-    if peers.ndim == 3:
-        return _repulsion_per_receiver(pos, peers, spacing, gain)
     if n <= DENSE_LIMIT:
         return _repulsion_dense(pos, peers, spacing, gain)
     return _repulsion_tree(pos, peers, spacing, gain)
@@ -112,7 +114,8 @@ def _repulsion_per_receiver(pos: Array, peers: Array, spacing: float, gain: floa
     diff = pos[:, None, :] - peers
     d = np.sqrt(np.einsum("ijk,ijk->ij", diff, diff))
     d = np.where(np.isfinite(d), d, np.inf)
-    np.fill_diagonal(d, np.inf)
+    if d.shape[0] == d.shape[1]:
+        np.fill_diagonal(d, np.inf)
     return np.einsum("ij,ijk->ik", _coef(d, spacing, gain), np.nan_to_num(diff))
 
 

@@ -1,0 +1,254 @@
+"""``skyflock agent``: one vehicle, in real time, in its own process.
+
+The agent runs its own dynamics (1 kHz RK4), controllers and DDS participant.
+Comm ticks follow the wall clock at ``control.outer_rate``: at each tick it
+publishes its state (stamped with wall-clock UNIX time), drains its reader
+through the validator, decides formation or failsafe from the leader sample's
+age (and DDS deadline events), computes its command, then integrates the
+physics up to the next tick and sleeps until it. All agents of a launch share
+a start time, so sim time = wall time - start. Records go to
+``vehicle-K.npz`` (rewritten every ``CHECKPOINT`` s, so a killed agent leaves
+what it had) and ``vehicle-K.json`` (link statistics).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import signal
+import time
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+
+from ..comms.contracts import SwarmView
+from ..comms.dds import LinkStats
+from ..comms.qos import PROFILES
+from ..comms.types import FormationConfig, VehicleState
+from ..comms.validate import SampleValidator, ValidationLimits
+from ..control import lyapunov_value
+from ..dynamics import EULER, POS, RATES, VEL
+from ..dynamics.rotations import wrap_angle
+from ..formation import FormationParams
+from ..scenarios.model import Scenario
+from ..sim.modes import Mode
+from ..sim.setup import build_trajectory, initial_state
+from ..sim.stepper import FollowerGuard, InnerLoop, follower_acceleration, leader_acceleration
+from .endpoint import VehicleEndpoint
+
+CHECKPOINT = 2.0  # [s] wall time between record flushes
+CONFIG_WAIT = 10.0  # [s] a follower waits this long for the leader's FormationConfig
+
+
+class Agent:
+    def __init__(self, s: Scenario, vid: int, tag: str | None, start_at: float, out: Path,
+                 interface: str = "lo") -> None:
+        if not 0 <= vid <= s.followers:
+            raise ValueError(f"--id: must be an integer in [0, {s.followers}] (got {vid})")
+        self.s, self.vid, self.out = s, vid, out
+        self.is_leader = vid == 0
+        self.start_at = start_at
+        profile = s.qos if s.dds.qos == "custom" else PROFILES[s.dds.qos]
+        self.profile = profile
+        self.ep = VehicleEndpoint(s.dds.domain_id, tag, profile, interface=interface,
+                                  reader=not self.is_leader, leader=self.is_leader,
+                                  max_participants=max(120, s.vehicles + 20))
+        self.traj = build_trajectory(s.leader)
+        self.state = initial_state(s, self.traj)[vid:vid + 1].copy()
+        self.inner = InnerLoop(s, self.state, want_sigma=False)
+        self.guard = FollowerGuard(1)
+        self.mode = Mode.TRACK if self.is_leader else Mode.FORMATION
+        lim = ValidationLimits(s.dds.position_bound, s.dds.speed_bound, s.dds.future_tolerance)
+        self.validator = SampleValidator(s.vehicles, own_id=vid, limits=lim)
+        self.known = np.full((s.vehicles, 9), np.nan)
+        self.known_stamp = np.full(s.vehicles, -math.inf)
+        self.links = {i: LinkStats() for i in range(s.vehicles) if i != vid}
+        self.events: Counter = Counter()
+        self.config: FormationConfig | None = None
+        self.seq = 0
+        self.sent = 0
+        self.late_ticks = 0
+        self.stop = False
+        self.a_des = np.zeros((1, 3))
+
+    # -- the loop --------------------------------------------------------------------------
+    def run(self) -> str:
+        s = self.s
+        if self.is_leader:
+            f = s.formation
+            self.ep.config_writer.write(FormationConfig(
+                0, f.radius, f.spacing, f.center_gain, f.repulsion_gain, f.damping,
+                f.damping_mode, f.plane, f.altitude_offset, "ring"))
+        else:
+            self.config = self.ep.wait_config(max(CONFIG_WAIT, self.start_at - time.time()))
+            if self.config is not None:  # the leader's word on the formation wins
+                c = self.config
+                self.s = s = dataclasses.replace(s, formation=FormationParams(
+                    c.radius, c.spacing, c.center_gain, c.repulsion_gain, c.damping,
+                    c.damping_mode, c.plane, c.altitude_offset))
+        tick = 1.0 / s.control.outer_rate
+        sub = int(round(s.physics.rate / s.control.outer_rate))
+        n_ticks = int(math.floor(s.duration * s.control.outer_rate + 1e-9)) + 1
+        rec_every = max(1, int(round(s.control.outer_rate / s.output.record_rate)))
+        self._alloc(n_ticks // rec_every + 1)
+        self._sleep_until(self.start_at)
+        status = "completed"
+        last_flush = time.monotonic()
+        cpu0 = time.process_time()
+        k = 0
+        for k in range(n_ticks):
+            if self.stop:
+                status = f"stopped at t={k * tick:.2f} s"
+                break
+            due = self.start_at + k * tick
+            now = time.time()
+            if now > due + tick:
+                self.late_ticks += 1
+            t = k * tick
+            self._publish(now)
+            view = self._receive(now)
+            self._command(t, view, tick)
+            for j in range(sub):
+                record = j == 0 and k % rec_every == 0
+                self.inner.want_sigma = record
+                self.inner.control(self.state)
+                if record:
+                    self._record(t)
+                self.state = self.inner.advance(self.state)
+            if not np.all(np.isfinite(self.state)):
+                status = f"diverged at t={t:.2f} s"
+                break
+            if time.monotonic() - last_flush > CHECKPOINT:
+                self._flush(status="running")
+                last_flush = time.monotonic()
+            self._sleep_until(self.start_at + (k + 1) * tick)
+        self.cpu = time.process_time() - cpu0
+        self._flush(status)
+        self.ep.close()
+        return status
+
+    def _sleep_until(self, wall: float) -> None:
+        while not self.stop:
+            dt = wall - time.time()
+            if dt <= 0:
+                return
+            time.sleep(min(dt, 0.05))
+
+    def _publish(self, now: float) -> None:
+        self.seq += 1
+        st = self.state[0]
+        self.ep.writer.write(VehicleState(
+            self.vid, self.seq, now, st[POS].tolist(), st[VEL].tolist(), self.a_des[0].tolist(),
+            st[EULER].tolist(), st[RATES].tolist(), 0 if self.is_leader else 1, int(self.mode)))
+        self.sent += 1
+
+    def _receive(self, now: float) -> SwarmView | None:
+        for ev in self.ep.drain_events():
+            self.events[ev.kind] += 1
+        if self.ep.reader is None:
+            return None
+        for smp in self.ep.reader.take(N=4096):
+            if not smp.sample_info.valid_data:  # dispose/unregister notices carry no state
+                self.events["instance_" + _instance_state(smp)] += 1
+                continue
+            if self.validator.check(smp, now, smp.sample_info.publication_handle) is not None:
+                continue
+            link = self.links[smp.vehicle_id]
+            if link.last_seq is not None and smp.seq > link.last_seq + 1:
+                link.lost += smp.seq - link.last_seq - 1
+            link.last_seq, link.last_stamp = smp.seq, smp.stamp
+            link.received += 1
+            link.ages.append(now - smp.stamp)
+            if smp.stamp >= self.known_stamp[smp.vehicle_id]:
+                self.known[smp.vehicle_id] = (*smp.position, *smp.velocity, *smp.acceleration)
+                self.known_stamp[smp.vehicle_id] = smp.stamp
+        peers = self.known[1:, 0:3].copy()
+        peers[self.vid - 1] = np.nan  # not itself
+        age = now - self.known_stamp[0]
+        return SwarmView(
+            leader_position=self.known[None, 0, 0:3], leader_velocity=self.known[None, 0, 3:6],
+            leader_acceleration=self.known[None, 0, 6:9], leader_age=np.array([age]),
+            leader_fresh=np.array([age < 1.0 / self.s.control.outer_rate]),
+            peer_position=peers[None],
+        )
+
+    def _command(self, t: float, view: SwarmView | None, tick: float) -> None:
+        if self.is_leader:
+            self.ref = self.traj.sample(t)
+            self.a_des = leader_acceleration(self.s, self.state, self.ref)
+        else:
+            self.mode = Mode(int(self.guard.update(self.s, self.state[:, POS], view.leader_age, tick)[0]))
+            self.a_des = follower_acceleration(self.s, self.state, view, self.guard)
+        self.inner.set_acceleration(self.state, self.a_des)
+
+    # -- records ---------------------------------------------------------------------------
+    def _alloc(self, n: int) -> None:
+        self.r = 0
+        self.rec = {
+            "times": np.zeros(n), "states": np.zeros((n, 12)), "modes": np.zeros(n, np.int8),
+            "reference": np.full((n, 3), np.nan), "prediction_error": np.zeros(n),
+            "attitude_error": np.zeros(n), "lyapunov": np.zeros(n),
+        }
+
+    def _record(self, t: float) -> None:
+        if self.r >= len(self.rec["times"]):
+            return
+        i, c, inner = self.r, self.inner.cstate, self.inner
+        self.rec["times"][i] = t
+        self.rec["states"][i] = self.state[0]
+        self.rec["modes"][i] = int(self.mode)
+        if self.is_leader:
+            self.rec["reference"][i] = self.ref[0]
+        self.rec["prediction_error"][i] = float(np.max(np.abs(c.x_tilde)))
+        self.rec["attitude_error"][i] = float(np.linalg.norm(
+            wrap_angle(inner.euler_des - self.state[:, EULER]), axis=1)[0])
+        if inner.is_l1 and inner.sigma is not None:
+            self.rec["lyapunov"][i] = float(lyapunov_value(
+                inner.design, c.x_tilde, inner.prev.theta_hat, inner.prev.sigma_hat,
+                np.zeros((1, 3)), inner.sigma)[0])
+        self.r += 1
+
+    def _flush(self, status: str) -> None:
+        self.out.mkdir(parents=True, exist_ok=True)
+        base = self.out / f"vehicle-{self.vid}"
+        tmp = base.with_suffix(".tmp.npz")
+        np.savez(tmp, **{k: v[: self.r] for k, v in self.rec.items()})
+        tmp.replace(base.with_suffix(".npz"))
+        stats = {
+            "vehicle": self.vid, "status": status, "sent": self.sent,
+            "late_ticks": self.late_ticks, "cpu_time": getattr(self, "cpu", None),
+            "rejected": dict(self.validator.rejected), "dds_events": dict(self.events),
+            "failsafe_time": self.guard.failsafe_time,
+            "formation_config_received": self.config is not None or self.is_leader,
+            "links": {f"{i}->{self.vid}": ls.summary() for i, ls in self.links.items()},
+            "ages": {str(i): ls.ages for i, ls in self.links.items()},
+        }
+        jtmp = base.with_suffix(".tmp.json")
+        jtmp.write_text(json.dumps(stats))
+        jtmp.replace(base.with_suffix(".json"))
+
+
+def _instance_state(smp) -> str:
+    from cyclonedds.core import InstanceState
+
+    st = smp.sample_info.instance_state
+    if st == InstanceState.NotAliveDisposed:
+        return "disposed"
+    if st == InstanceState.NotAliveNoWriters:
+        return "no_writers"
+    return "alive"
+
+
+def run_agent(s: Scenario, vid: int, tag: str | None, start_at: float | None, out: Path,
+              interface: str = "lo") -> str:
+    """Fly vehicle ``vid`` until the scenario's duration or SIGTERM/SIGINT."""
+    agent = Agent(s, vid, tag, start_at if start_at is not None else time.time() + 1.0, out, interface)
+
+    def _stop(signum, frame) -> None:
+        agent.stop = True
+
+    signal.signal(signal.SIGTERM, _stop)
+    signal.signal(signal.SIGINT, _stop)
+    return agent.run()

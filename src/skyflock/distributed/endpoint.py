@@ -1,0 +1,101 @@
+"""One vehicle's DDS endpoint: participant, state writer/reader, config topic,
+and a listener that only enqueues events (no DDS calls on DDS threads)."""
+
+from __future__ import annotations
+
+import queue
+import time
+from dataclasses import dataclass
+
+from cyclonedds.core import Listener, Policy, Qos
+from cyclonedds.domain import Domain, DomainParticipant
+from cyclonedds.pub import DataWriter
+from cyclonedds.sub import DataReader
+from cyclonedds.topic import Topic
+
+from ..comms.config import cyclone_xml
+from ..comms.dds import close
+from ..comms.qos import CONFIG_QOS, QosProfile
+from ..comms.types import FORMATION_CONFIG_TOPIC, VEHICLE_STATE_TOPIC, FormationConfig, VehicleState
+
+
+@dataclass(frozen=True)
+class LinkEvent:
+    """A DDS status change, as the listener saw it (plain values only)."""
+
+    kind: str  # deadline_missed | liveliness_changed | incompatible_qos | sample_lost | matched
+    wall: float  # time.time() when it was seen
+    total: int = 0
+    alive: int = 0
+    not_alive: int = 0
+
+
+class _EventListener(Listener):
+    """Turns DDS callbacks into queue entries; does nothing else."""
+
+    def __init__(self, events: queue.SimpleQueue) -> None:
+        super().__init__()
+        self.events = events
+
+    def on_requested_deadline_missed(self, reader, status) -> None:
+        self.events.put(LinkEvent("deadline_missed", time.time(), total=status.total_count))
+
+    def on_liveliness_changed(self, reader, status) -> None:
+        self.events.put(LinkEvent("liveliness_changed", time.time(),
+                                  alive=status.alive_count, not_alive=status.not_alive_count))
+
+    def on_requested_incompatible_qos(self, reader, status) -> None:
+        self.events.put(LinkEvent("incompatible_qos", time.time(), total=status.total_count))
+
+    def on_sample_lost(self, reader, status) -> None:
+        self.events.put(LinkEvent("sample_lost", time.time(), total=status.total_count))
+
+    def on_subscription_matched(self, reader, status) -> None:
+        self.events.put(LinkEvent("matched", time.time(), total=status.current_count))
+
+
+class VehicleEndpoint:
+    """The DDS side of one vehicle process."""
+
+    def __init__(self, domain_id: int, tag: str | None, profile: QosProfile, *,
+                 interface: str = "lo", xml: str | None = None, reader: bool = True,
+                 leader: bool = False, max_participants: int = 120) -> None:
+        self.domain = Domain(domain_id, xml or cyclone_xml(tag, interface,
+                                                           max_participants=max_participants))
+        self.participant = DomainParticipant(domain_id)
+        qos = profile.to_qos()
+        topic = Topic(self.participant, VEHICLE_STATE_TOPIC, VehicleState, qos=qos)
+        self.writer = DataWriter(self.participant, topic, qos=qos)
+        self.events: queue.SimpleQueue = queue.SimpleQueue()
+        self.reader = None
+        if reader:
+            rqos = Qos(*qos, Policy.IgnoreLocal.Participant)
+            self.reader = DataReader(self.participant, topic, qos=rqos,
+                                     listener=_EventListener(self.events))
+        cqos = CONFIG_QOS.to_qos()
+        ctopic = Topic(self.participant, FORMATION_CONFIG_TOPIC, FormationConfig, qos=cqos)
+        self.config_writer = DataWriter(self.participant, ctopic, qos=cqos) if leader else None
+        self.config_reader = None if leader else DataReader(self.participant, ctopic, qos=cqos)
+
+    def drain_events(self) -> list[LinkEvent]:
+        out = []
+        while True:
+            try:
+                out.append(self.events.get_nowait())
+            except queue.Empty:
+                return out
+
+    def wait_config(self, timeout: float) -> FormationConfig | None:
+        """The leader's FormationConfig (TRANSIENT_LOCAL: arrives even if we are late)."""
+        if self.config_reader is None:
+            return None
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            got = [c for c in self.config_reader.take(N=8) if c.sample_info.valid_data]
+            if got:
+                return got[-1]
+            time.sleep(0.01)
+        return None
+
+    def close(self) -> None:
+        close(self.participant, self.domain)

@@ -1,0 +1,81 @@
+"""``skyflock monitor``: subscribe to a swarm and show a live table.
+
+Columns: id, role, mode, position, radius error (distance to the leader minus
+the FormationConfig radius), and sample age (now - stamp). The monitor only
+reads (best effort, keep last 1 per vehicle), so it never slows the swarm.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+
+import numpy as np
+from cyclonedds.core import Policy, Qos
+from cyclonedds.domain import Domain, DomainParticipant
+from cyclonedds.sub import DataReader
+from cyclonedds.topic import Topic
+
+from ..comms.config import cyclone_xml
+from ..comms.dds import close
+from ..comms.qos import CONFIG_QOS
+from ..comms.types import FORMATION_CONFIG_TOPIC, VEHICLE_STATE_TOPIC, FormationConfig, VehicleState
+
+MODES = {0: "track", 1: "formation", 2: "hold", 3: "land"}
+
+
+def table(latest: dict[int, VehicleState], radius: float | None, now: float, plane: str) -> str:
+    rows = [f"{'id':>3} {'role':>8} {'mode':>9} {'x':>8} {'y':>8} {'z':>7} {'radius err':>10} {'age [ms]':>9}"]
+    lead = latest.get(0)
+    for vid in sorted(latest):
+        s = latest[vid]
+        err = ""
+        if vid != 0 and lead is not None and radius is not None:
+            k = 2 if plane == "horizontal" else 3
+            d = math.dist(s.position[:k], lead.position[:k])
+            err = f"{d - radius:+.3f}"
+        rows.append(
+            f"{vid:>3} {'leader' if s.role == 0 else 'follower':>8} {MODES.get(s.mode, '?'):>9} "
+            f"{s.position[0]:8.2f} {s.position[1]:8.2f} {s.position[2]:7.2f} {err:>10} "
+            f"{1000 * (now - s.stamp):9.1f}"
+        )
+    return "\n".join(rows)
+
+
+def monitor(domain_id: int, tag: str | None, interface: str = "lo", duration: float = math.inf,
+            period: float = 0.5, once: bool = False, out=sys.stdout) -> dict[int, VehicleState]:
+    """Print the table every ``period`` s; returns the last state seen of each vehicle."""
+    dom = Domain(domain_id, cyclone_xml(tag, interface))
+    dp = DomainParticipant(domain_id)
+    q = Qos(Policy.Reliability.BestEffort, Policy.History.KeepLast(1), Policy.Durability.Volatile)
+    reader = DataReader(dp, Topic(dp, VEHICLE_STATE_TOPIC, VehicleState, qos=q), qos=q)
+    cq = CONFIG_QOS.to_qos()
+    creader = DataReader(dp, Topic(dp, FORMATION_CONFIG_TOPIC, FormationConfig, qos=cq), qos=cq)
+    latest: dict[int, VehicleState] = {}
+    cfg: FormationConfig | None = None
+    tty = hasattr(out, "isatty") and out.isatty()
+    end = time.monotonic() + duration
+    try:
+        while time.monotonic() < end:
+            for c in creader.take(N=8):
+                if c.sample_info.valid_data:
+                    cfg = c
+            for s in reader.take(N=4096):
+                if s.sample_info.valid_data and all(np.isfinite(s.position)):
+                    latest[s.vehicle_id] = s
+            text = table(latest, cfg.radius if cfg else None, time.time(),
+                         cfg.plane if cfg else "horizontal")
+            if tty:
+                out.write("\x1b[H\x1b[2J" + text + "\n")
+            else:
+                out.write(text + "\n\n")
+            out.flush()
+            if once and latest:
+                break
+            time.sleep(period)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        close(dp, dom)
+    return latest
