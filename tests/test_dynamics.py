@@ -365,3 +365,41 @@ def test_single_and_identical_swarm_agree():
     assert_allclose(derivative(s5, i5, P, _inertia(5)), np.tile(d1, (5, 1)), atol=0)
     r1 = rk4_step(s1, i1, P, _inertia(1), 0.01)
     assert_allclose(rk4_step(s5, i5, P, _inertia(5), 0.01), np.tile(r1, (5, 1)), atol=0)
+
+
+def test_fast_inner_loop_matches_numpy_reference() -> None:
+    """The compiled inner loop and the NumPy reference agree to 1e-9 over 2,000 steps."""
+    from skyflock.scenarios import load
+    from skyflock.sim.kernel import HAVE_NUMBA
+    from skyflock.sim.setup import build_trajectory, initial_state
+    from skyflock.sim.stepper import InnerLoop
+
+    assert HAVE_NUMBA
+    cases = [[], ["control.rate_controller='baseline'"],
+             ["uncertainty.inertia=1.0", "uncertainty.torque=[0.05, 0.03, 0.01]"]]
+    for over in cases:
+        s = load("paper-fig3", over)
+        x0 = initial_state(s, build_trajectory(s.leader))
+        ref, fast = InnerLoop(s, x0, fast=False), InnerLoop(s, x0, fast=True)
+        assert fast.fast and not ref.fast
+        xa, xb = x0.copy(), x0.copy()
+        rng = np.random.default_rng(3)
+        for _ in range(200):
+            acc = rng.normal(size=(len(x0), 3)) * 3.0  # saturating commands included
+            ref.set_acceleration(xa, acc)
+            fast.set_acceleration(xb, acc)
+            xa, ia = ref.run(xa, 10)
+            xb, ib = fast.run(xb, 10)
+            np.testing.assert_allclose(xb, xa, rtol=0, atol=1e-9)
+            np.testing.assert_allclose(ib.first_x_tilde, ia.first_x_tilde, rtol=0, atol=1e-9)
+            # sigma includes the adaptive torque, where Gamma dt = 1000 turns 1e-12 rounding
+            # differences of the prediction error into ~1e-9 relative ones: compare at 1e-7
+            np.testing.assert_allclose(ib.first_sigma, ia.first_sigma, rtol=1e-7, atol=1e-7)
+            assert abs(ib.pe_max - ia.pe_max) <= 1e-9
+        if ref.is_l1:
+            for name in ("x_hat", "u", "tau"):
+                np.testing.assert_allclose(getattr(fast.cstate, name), getattr(ref.cstate, name),
+                                           rtol=1e-9, atol=1e-9)
+            for name in ("theta_hat", "sigma_hat"):  # the same Gamma amplification
+                np.testing.assert_allclose(getattr(fast.cstate, name), getattr(ref.cstate, name),
+                                           rtol=1e-7, atol=1e-7)

@@ -57,7 +57,8 @@ class Agent:
                                   max_participants=max(120, s.vehicles + 20))
         self.traj = build_trajectory(s.leader)
         self.state = initial_state(s, self.traj)[vid:vid + 1].copy()
-        self.inner = InnerLoop(s, self.state, want_sigma=False)
+        self.inner = InnerLoop(s, self.state)
+        InnerLoop(s, self.state).run(self.state.copy(), 1)  # compile / load the kernel now
         self.guard = FollowerGuard(1)
         self.mode = Mode.TRACK if self.is_leader else Mode.FORMATION
         lim = ValidationLimits(s.dds.position_bound, s.dds.speed_bound, s.dds.future_tolerance)
@@ -110,13 +111,10 @@ class Agent:
             self._publish(now)
             view = self._receive(now)
             self._command(t, view, tick)
-            for j in range(sub):
-                record = j == 0 and k % rec_every == 0
-                self.inner.want_sigma = record
-                self.inner.control(self.state)
-                if record:
-                    self._record(t)
-                self.state = self.inner.advance(self.state)
+            before = self.state
+            self.state, info = self.inner.run(self.state, sub)
+            if k % rec_every == 0:
+                self._record(t, before, info)
             if not np.all(np.isfinite(self.state)):
                 status = f"diverged at t={t:.2f} s"
                 break
@@ -192,22 +190,22 @@ class Agent:
             "attitude_error": np.zeros(n), "lyapunov": np.zeros(n),
         }
 
-    def _record(self, t: float) -> None:
+    def _record(self, t: float, state: np.ndarray, info) -> None:
         if self.r >= len(self.rec["times"]):
             return
-        i, c, inner = self.r, self.inner.cstate, self.inner
+        i, inner = self.r, self.inner
         self.rec["times"][i] = t
-        self.rec["states"][i] = self.state[0]
+        self.rec["states"][i] = state[0]
         self.rec["modes"][i] = int(self.mode)
         if self.is_leader:
             self.rec["reference"][i] = self.ref[0]
-        self.rec["prediction_error"][i] = float(np.max(np.abs(c.x_tilde)))
+        self.rec["prediction_error"][i] = float(np.max(np.abs(info.first_x_tilde)))
         self.rec["attitude_error"][i] = float(np.linalg.norm(
-            wrap_angle(inner.euler_des - self.state[:, EULER]), axis=1)[0])
-        if inner.is_l1 and inner.sigma is not None:
+            wrap_angle(inner.euler_des - state[:, EULER]), axis=1)[0])
+        if inner.is_l1:
             self.rec["lyapunov"][i] = float(lyapunov_value(
-                inner.design, c.x_tilde, inner.prev.theta_hat, inner.prev.sigma_hat,
-                np.zeros((1, 3)), inner.sigma)[0])
+                inner.design, info.first_x_tilde, info.first_theta_hat, info.first_sigma_hat,
+                np.zeros((1, 3)), info.first_sigma)[0])
         self.r += 1
 
     def _flush(self, status: str) -> None:

@@ -40,9 +40,13 @@ POSITION_LIMIT = 1e5  # [m] beyond this a run is declared diverged
 
 
 def simulate(
-    s: Scenario, transport: Transport | None = None, progress: Progress | None = None
+    s: Scenario, transport: Transport | None = None, progress: Progress | None = None,
+    fast: bool = True,
 ) -> Result:
-    """Run one scenario to its end (or divergence, or Ctrl-C) and return everything recorded."""
+    """Run one scenario to its end (or divergence, or Ctrl-C) and return everything recorded.
+
+    ``fast`` selects the compiled inner loop (default) or the NumPy reference.
+    """
     t_wall = time.perf_counter()
     q = s.vehicle
     n, nf = s.vehicles, s.followers
@@ -54,7 +58,7 @@ def simulate(
 
     traj = build_trajectory(s.leader)
     state = initial_state(s, traj)
-    inner = InnerLoop(s, state)
+    inner = InnerLoop(s, state, fast=fast)
     analysis = analyse(s.l1, q, q.inertia, inner.true_inertia[0])
     modes = np.full(n, Mode.FORMATION, dtype=np.int8)
     modes[0] = Mode.TRACK
@@ -74,16 +78,13 @@ def simulate(
     a_des = np.zeros((n, 3))
     ref_pos = state[0, POS].copy()
     min_sep = math.inf
-    pe_max = 0.0
-    sig_max = 0.0
-    sig_rate_max = 0.0
-    sig_prev = None
+    pe_max = sig_max = sig_rate_max = 0.0
     exit_status = "completed"
     stats: dict = {}
     r_i = 0
     k = 0
     try:
-        for k in range(steps + 1):
+        while True:
             t = k * dt
             if k % outer_div == 0:
                 ref = traj.sample(t)
@@ -100,36 +101,35 @@ def simulate(
                 inner.set_acceleration(state, a_des)
                 if nf > 1:
                     min_sep = min(min_sep, min_pairwise_distance(state[1:, POS]))
-            inner.control(state)
-            cstate, sigma = inner.cstate, inner.sigma
-            pe_max = max(pe_max, float(np.max(np.abs(cstate.x_tilde))))
-            sig_max = max(sig_max, float(np.max(np.linalg.norm(sigma, axis=1))))
-            if sig_prev is not None:
-                rate_now = np.linalg.norm(sigma - sig_prev, axis=1) / dt
-                sig_rate_max = max(sig_rate_max, float(np.max(rate_now)))
-            sig_prev = sigma
+            # physics up to the next outer tick or record (control only at the very end)
+            last = k == steps
+            nxt = min((k // outer_div + 1) * outer_div, (k // rec_div + 1) * rec_div, steps)
+            after, info = inner.run(state, 1 if last else nxt - k, advance_last=not last)
+            pe_max = max(pe_max, info.pe_max)
+            sig_max = max(sig_max, info.sigma_max)
+            sig_rate_max = max(sig_rate_max, info.sigma_rate_max)
             if k % rec_div == 0 and r_i < n_rec:
                 rec_t[r_i] = t
                 rec_x[r_i] = state
                 rec_ref[r_i] = ref_pos
                 rec_mode[r_i] = modes
                 rec_rad[r_i] = radius_errors(state, s.formation)
-                rec_pe[r_i] = np.max(np.abs(cstate.x_tilde), axis=1)
+                rec_pe[r_i] = np.max(np.abs(info.first_x_tilde), axis=1)
                 rec_att[r_i] = np.linalg.norm(wrap_angle(inner.euler_des - state[:, EULER]), axis=1)
                 if inner.is_l1:
                     rec_v[r_i] = lyapunov_value(
-                        inner.design, cstate.x_tilde, inner.prev.theta_hat, inner.prev.sigma_hat,
-                        np.zeros_like(sigma), sigma,
+                        inner.design, info.first_x_tilde, info.first_theta_hat,
+                        info.first_sigma_hat, np.zeros((n, 3)), info.first_sigma,
                     )
                 rec_sep[r_i] = min_pairwise_distance(state[1:, POS]) if nf > 1 else math.inf
                 r_i += 1
                 if progress is not None:
                     progress(t)
-            if k == steps:
+            if last:
                 break
-            state = inner.advance(state)
+            state, k = after, nxt
             if not np.all(np.isfinite(state)) or np.max(np.abs(state[:, POS])) > POSITION_LIMIT:
-                exit_status = f"diverged: state left the finite range at t={t + dt:.3f} s"
+                exit_status = f"diverged: state left the finite range by t={k * dt:.3f} s"
                 break
     except KeyboardInterrupt:
         exit_status = f"interrupted at t={k * dt:.3f} s"

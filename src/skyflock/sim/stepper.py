@@ -88,10 +88,28 @@ def follower_acceleration(s: Scenario, fstate: Array, view: SwarmView, guard: Fo
     return u
 
 
-class InnerLoop:
-    """Attitude loop -> rate controller -> allocation -> RK4, for N vehicles."""
+@dataclass(frozen=True)
+class StepInfo:
+    """Diagnostics of a run of physics steps (``first_*``: its first step)."""
 
-    def __init__(self, s: Scenario, state: Array, want_sigma: bool = True) -> None:
+    first_x_tilde: Array  # (N, 3) prediction error at the first step [rad/s]
+    first_theta_hat: Array  # (N, 3) estimates before the first step's update
+    first_sigma_hat: Array  # (N, 3)
+    first_sigma: Array  # (N, 3) true sigma(t) at the first step
+    pe_max: float  # largest |x~|_inf over the run [rad/s]
+    sigma_max: float  # largest |sigma| [rad/s^2]
+    sigma_rate_max: float  # largest |d sigma/dt| [rad/s^3]
+
+
+class InnerLoop:
+    """Attitude loop -> rate controller -> allocation -> RK4, for N vehicles.
+
+    :meth:`run` advances n physics steps through the compiled kernel
+    (``fast=True``, see ``sim/kernel.py``) or through the readable NumPy
+    reference (:meth:`control` + :meth:`advance`); both give the same numbers.
+    """
+
+    def __init__(self, s: Scenario, state: Array, want_sigma: bool = True, fast: bool = True) -> None:
         q = s.vehicle
         n = state.shape[0]
         self.s = s
@@ -111,7 +129,13 @@ class InnerLoop:
         self.euler_des = state[:, EULER].copy()
         self.want_sigma = want_sigma
         self.sigma: Array | None = None
+        self.sigma_prev: Array | None = None
         self.inputs: RotorInputs | None = None
+        from .kernel import HAVE_NUMBA
+
+        self.fast = fast and HAVE_NUMBA
+        if self.fast:
+            self._prm, self._mats, self._mix, self._mixinv = self._kernel_params()
 
     @property
     def is_l1(self) -> bool:
@@ -143,3 +167,80 @@ class InnerLoop:
         """One RK4 step with the inputs of the last :meth:`control`."""
         assert self.inputs is not None
         return rk4_step(state, self.inputs, self.s.vehicle, self.true_inertia, self.dt)
+
+    # -- runs of steps ---------------------------------------------------------------------
+    def run(self, state: Array, n: int, advance_last: bool = True) -> tuple[Array, StepInfo]:
+        """Advance ``n`` physics steps (the last one only controlled if not ``advance_last``)."""
+        if self.fast:
+            return self._run_fast(state, n, advance_last)
+        return self._run_reference(state, n, advance_last)
+
+    def _run_reference(self, state: Array, n: int, advance_last: bool) -> tuple[Array, StepInfo]:
+        first = None
+        pe = smax = srate = 0.0
+        self.want_sigma = True
+        for j in range(n):
+            prev_theta = getattr(self.cstate, "theta_hat", np.zeros_like(state[:, 0:3]))
+            prev_sigma = getattr(self.cstate, "sigma_hat", np.zeros_like(state[:, 0:3]))
+            self.control(state)
+            xt = self.cstate.x_tilde
+            pe = max(pe, float(np.max(np.abs(xt))))
+            smax = max(smax, float(np.max(np.linalg.norm(self.sigma, axis=1))))
+            if self.sigma_prev is not None:
+                srate = max(srate, float(np.max(np.linalg.norm(self.sigma - self.sigma_prev, axis=1))) / self.dt)
+            self.sigma_prev = self.sigma
+            if j == 0:
+                first = (xt.copy(), prev_theta.copy(), prev_sigma.copy(), self.sigma.copy())
+            if j < n - 1 or advance_last:
+                state = self.advance(state)
+        return state, StepInfo(*first, pe, smax, srate)
+
+    def _run_fast(self, state: Array, n: int, advance_last: bool) -> tuple[Array, StepInfo]:
+        from ..control.l1 import BaselineState, L1State
+        from .kernel import inner_steps
+
+        nv = state.shape[0]
+        state = np.ascontiguousarray(state, dtype=float).copy()
+        z = np.zeros((nv, 3))
+        c = self.cstate
+        l1 = self.is_l1
+        x_hat = c.x_hat.copy() if l1 else z.copy()
+        theta = c.theta_hat.copy() if l1 else z.copy()
+        sig_hat = c.sigma_hat.copy() if l1 else z.copy()
+        u_f = c.u.copy() if l1 else z.copy()
+        tau_prev = c.tau.copy() if l1 else z.copy()
+        applied = self.applied.copy() if self.applied is not None else z.copy()
+        sigma_prev = self.sigma_prev.copy() if self.sigma_prev is not None else z.copy()
+        f_xt, f_th, f_sh, f_sg, last_xt = (z.copy() for _ in range(5))
+        dist = self.disturbance if self.disturbance is not None else np.zeros(3)
+        pe, smax, srate = inner_steps(
+            state, x_hat, theta, sig_hat, u_f, tau_prev, applied, self.applied is not None,
+            np.ascontiguousarray(self.thrust, dtype=float), np.ascontiguousarray(self.euler_des),
+            self.true_inertia, np.asarray(dist, dtype=float), self._prm, self._mats, self._mix,
+            self._mixinv, n, advance_last, l1, f_xt, f_th, f_sh, f_sg, sigma_prev,
+            self.sigma_prev is not None, last_xt,
+        )
+        if l1:
+            self.cstate = L1State(x_hat, theta, sig_hat, u_f, last_xt, tau_prev)
+        else:
+            self.cstate = BaselineState(z.copy())
+        self.applied = applied
+        self.sigma_prev = sigma_prev
+        self.sigma = sigma_prev
+        return state, StepInfo(f_xt, f_th, f_sh, f_sg, pe, smax, srate)
+
+    def _kernel_params(self):
+        from ..dynamics.quadrotor import mixer_matrix
+
+        s, q, d = self.s, self.s.vehicle, self.design
+        c = s.control
+        prm = np.array([
+            self.dt, q.mass, q.gravity, q.drag_translational, q.drag_rotational, q.rotor_inertia,
+            q.thrust_factor, q.arm_length, q.torque_ratio, q.motor_force_min, q.motor_force_max,
+            c.attitude_gain, c.yaw_gain, c.max_rate, c.max_angular_accel, s.l1.adaptation_rate,
+            s.l1.theta_bound, s.l1.sigma_bound, s.l1.projection_epsilon, *d.omega,
+            *d.filter_decay, s.l1.reference_pole,
+        ], dtype=float)
+        mats = np.ascontiguousarray(np.stack((d.a_m, d.p, d.k_g, d.phi, d.gam)))
+        m = mixer_matrix(q)
+        return prm, mats, np.ascontiguousarray(m), np.ascontiguousarray(np.linalg.inv(m))
