@@ -136,7 +136,7 @@ def large_swarms(draw, min_n: int = 60, max_n: int = 200):
 
 def raw_vehicle_states() -> st.SearchStrategy:
     """VehicleState samples with arbitrary field values (NaN, inf, out-of-range ints)."""
-    from skyflock.comms.types import VehicleState
+    from skyflock.comms.messages import VehicleState
 
     anyf = st.floats(allow_nan=True, allow_infinity=True)
     vec = st.lists(anyf, min_size=3, max_size=3)

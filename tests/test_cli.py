@@ -134,7 +134,7 @@ def test_ctrl_c_keeps_what_was_recorded(tmp_path: Path) -> None:
     """SIGINT during a run still writes metrics and the time series recorded so far."""
     out = tmp_path / "o"
     proc = subprocess.Popen(
-        [*CMD, "run", "paper-fig3", "--out", str(out), "--no-plots", "--set", "duration=600"],
+        [*CMD, "run", "paper-fig3", "--out", str(out), "--no-plots", "--set", "duration=86400"],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
     )
     time.sleep(6.0)
@@ -143,14 +143,14 @@ def test_ctrl_c_keeps_what_was_recorded(tmp_path: Path) -> None:
     assert "Traceback" not in err
     m = json.loads((out / "metrics.json").read_text())
     assert m["exit_status"].startswith("interrupted at t=")
-    assert 0.0 < m["simulated_time"] < 600.0
+    assert 0.0 < m["simulated_time"] < 86400.0
     rows = (out / "timeseries.csv").read_text().splitlines()
     assert len(rows) > 1 + 4 * 10
 
 
 def test_progress_bar_absent_without_terminal(tmp_path: Path) -> None:
     """When stderr is not a terminal no progress bar is drawn."""
-    p = cli("run", "paper-fig3", "--out", str(tmp_path / "o"), "--no-plots", "--set", "duration=4")
+    p = cli("run", "paper-fig3", "--out", str(tmp_path / "o"), "--no-plots", "--set", "duration=60")
     assert p.returncode == 0
     assert "sim s" not in p.stderr and "\r" not in p.stderr
     assert os.path.exists(tmp_path / "o" / "metrics.json")
@@ -162,7 +162,7 @@ def test_progress_bar_on_a_terminal(tmp_path: Path) -> None:
 
     master, slave = pty.openpty()
     proc = subprocess.Popen(
-        [*CMD, "run", "paper-fig3", "--out", str(tmp_path / "o"), "--no-plots", "--set", "duration=8"],
+        [*CMD, "run", "paper-fig3", "--out", str(tmp_path / "o"), "--no-plots", "--set", "duration=90"],
         stdout=subprocess.DEVNULL, stderr=slave, stdin=subprocess.DEVNULL,
     )
     os.close(slave)

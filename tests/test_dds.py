@@ -16,7 +16,7 @@ from ddsutil import isolated_domain, participant, wait_until
 from skyflock.comms.contracts import SwarmSnapshot
 from skyflock.comms.dds import DdsSettings, DdsTransport, close
 from skyflock.comms.qos import CONFIG_QOS, QOS1, QOS2, QosProfile
-from skyflock.comms.types import FORMATION_CONFIG_TOPIC, VEHICLE_STATE_TOPIC, FormationConfig, VehicleState
+from skyflock.comms.messages import FORMATION_CONFIG_TOPIC, VEHICLE_STATE_TOPIC, FormationConfig, VehicleState
 
 
 def state(i: int = 0, seq: int = 1, stamp: float = 0.0, **kw) -> VehicleState:
@@ -229,3 +229,17 @@ def test_silent_leader_ages_and_returns(transport) -> None:
             np.testing.assert_allclose(view.leader_age, k * 0.01 - 0.04)
         else:
             assert view.leader_fresh.all()
+
+
+def test_default_configuration_stays_on_loopback() -> None:
+    """The generated Cyclone config binds lo, disables multicast and peers only with 127.0.0.1."""
+    import xml.etree.ElementTree as ET
+
+    from skyflock.comms.config import cyclone_xml
+
+    root = ET.fromstring(cyclone_xml("t-1"))
+    dom = root.find("Domain")
+    assert [i.get("name") for i in dom.iter("NetworkInterface")] == ["lo"]
+    assert dom.find("General/AllowMulticast").text == "false"
+    assert [p.get("address") for p in dom.iter("Peer")] == ["127.0.0.1"]
+    assert dom.find("Discovery/Tag").text == "t-1"

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from hypothesis import given
 
-from skyflock.comms.types import VehicleState
+from skyflock.comms.messages import VehicleState
 from skyflock.comms.validate import REASONS, SampleValidator, ValidationLimits
 from strategies import fast, raw_vehicle_states
 

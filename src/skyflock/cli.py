@@ -33,6 +33,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                    help="override a scenario key, e.g. --set formation.radius=4 (repeatable)")
     r.add_argument("--no-plots", action="store_true", help="skip the figures")
+    r.add_argument("--interface", default=None,
+                   help="DDS network interface (default lo: this machine only)")
     sub.add_parser("scenarios", help="list the built-in scenarios")
     a = sub.add_parser("agent", help="fly one vehicle in real time in this process (over DDS)")
     a.add_argument("scenario")
@@ -95,8 +97,11 @@ def _run(args: argparse.Namespace) -> int:
     from .sim.runner import run, write_outputs
     from .sim.setup import SetupError
 
+    overrides = list(args.overrides)
+    if args.interface:
+        overrides.append(f"dds.interface={args.interface!r}")
     try:
-        scenario = load(args.scenario, args.overrides)
+        scenario = load(args.scenario, overrides)
     except ScenarioError as exc:
         return _fail(str(exc))
     out = args.out or Path("out") / scenario.name

@@ -15,10 +15,20 @@ from xml.sax.saxutils import escape
 
 
 def cyclone_xml(
-    tag: str | None = None, interface: str = "lo", peers: tuple[str, ...] = ("127.0.0.1",),
-    max_participants: int = 120, multicast: bool = False, extra_internal: str = "",
+    tag: str | None = None, interface: str = "lo", peers: tuple[str, ...] | None = None,
+    max_participants: int = 120, multicast: bool | None = None, extra_internal: str = "",
 ) -> str:
-    """A <CycloneDDS> document for ``Domain(domain_id, xml)``."""
+    """A <CycloneDDS> document for ``Domain(domain_id, xml)``.
+
+    On ``lo`` (the default): multicast off, the only peer 127.0.0.1. On any
+    other interface, an explicit multi-host choice, discovery uses multicast
+    on that interface unless ``peers`` are given.
+    """
+    local = interface == "lo"
+    if peers is None:
+        peers = ("127.0.0.1",) if local else ()
+    if multicast is None:
+        multicast = not local and not peers
     peer_xml = "".join(f'<Peer address="{escape(p)}"/>' for p in peers)
     tag_xml = f"<Tag>{escape(tag)}</Tag>" if tag else ""
     internal = f"<Internal>{extra_internal}</Internal>" if extra_internal else ""
@@ -28,10 +38,24 @@ def cyclone_xml(
         f"<AllowMulticast>{'true' if multicast else 'false'}</AllowMulticast></General>"
         "<Discovery><ParticipantIndex>auto</ParticipantIndex>"
         f"<MaxAutoParticipantIndex>{int(max_participants)}</MaxAutoParticipantIndex>"
-        f"<Peers>{peer_xml}</Peers>{tag_xml}</Discovery>{internal}</Domain></CycloneDDS>"
+        f"{'<Peers>' + peer_xml + '</Peers>' if peer_xml else ''}{tag_xml}</Discovery>"
+        f"{internal}</Domain></CycloneDDS>"
     )
 
 
 def new_tag() -> str:
     """A discovery tag unique to this run."""
     return f"skyflock-{os.getpid()}-{secrets.token_hex(4)}"
+
+
+def load_xml(path: str) -> str | None:
+    """The XML of ``dds.config_file`` (None when empty); raises TransportError when unreadable."""
+    if not path:
+        return None
+    from .dds_errors import TransportError
+
+    try:
+        with open(path, encoding="utf-8") as fh:
+            return fh.read()
+    except OSError as exc:
+        raise TransportError(f"dds.config_file: cannot read {path!r} ({exc.strerror})") from None

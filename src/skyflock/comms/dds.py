@@ -29,7 +29,7 @@ from .config import cyclone_xml, new_tag
 from .dds_errors import TransportError
 from .contracts import SwarmSnapshot, SwarmView
 from .qos import CONFIG_QOS, QosProfile
-from .types import FORMATION_CONFIG_TOPIC, VEHICLE_STATE_TOPIC, FormationConfig, VehicleState
+from .messages import FORMATION_CONFIG_TOPIC, VEHICLE_STATE_TOPIC, FormationConfig, VehicleState
 from .validate import SampleValidator, ValidationLimits
 
 

@@ -23,7 +23,7 @@ import math
 from collections import Counter
 from dataclasses import dataclass, field
 
-from .types import VehicleState
+from .messages import VehicleState
 
 REASONS = (
     "non_finite", "position_out_of_bounds", "speed_out_of_bounds", "stamp_in_future",

@@ -23,10 +23,11 @@ from pathlib import Path
 
 import numpy as np
 
+from ..comms.config import load_xml
 from ..comms.contracts import SwarmView
 from ..comms.dds import LinkStats
 from ..comms.qos import PROFILES
-from ..comms.types import FormationConfig, VehicleState
+from ..comms.messages import FormationConfig, VehicleState
 from ..comms.validate import SampleValidator, ValidationLimits
 from ..control import lyapunov_value
 from ..dynamics import EULER, POS, RATES, VEL
@@ -53,6 +54,7 @@ class Agent:
         profile = s.qos if s.dds.qos == "custom" else PROFILES[s.dds.qos]
         self.profile = profile
         self.ep = VehicleEndpoint(s.dds.domain_id, tag, profile, interface=interface,
+                                  xml=load_xml(s.dds.config_file),
                                   reader=not self.is_leader, leader=self.is_leader,
                                   max_participants=max(120, s.vehicles + 20))
         self.traj = build_trajectory(s.leader)

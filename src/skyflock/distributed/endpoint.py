@@ -16,7 +16,7 @@ from cyclonedds.topic import Topic
 from ..comms.config import cyclone_xml
 from ..comms.dds import close
 from ..comms.qos import CONFIG_QOS, QosProfile
-from ..comms.types import FORMATION_CONFIG_TOPIC, VEHICLE_STATE_TOPIC, FormationConfig, VehicleState
+from ..comms.messages import FORMATION_CONFIG_TOPIC, VEHICLE_STATE_TOPIC, FormationConfig, VehicleState
 
 
 @dataclass(frozen=True)

@@ -65,6 +65,7 @@ class DdsParams:
     domain_id: int = 0  # DDS domain; runs are also isolated by a discovery tag of their own
     tick_timeout: float = 0.05  # [s] wall time a lockstep tick waits for samples in flight
     interface: str = "lo"  # network interface; anything but lo leaves this machine
+    config_file: str = ""  # a complete Cyclone DDS XML configuration to use instead
     position_bound: float = 1e4  # [m] samples beyond are rejected
     speed_bound: float = 100.0  # [m/s] samples beyond are rejected
     future_tolerance: float = 0.5  # [s] samples stamped further ahead are rejected

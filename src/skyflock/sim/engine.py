@@ -36,6 +36,26 @@ from .stepper import FollowerGuard, InnerLoop, follower_acceleration, leader_acc
 from .transports import make_transport
 
 Progress = Callable[[float], None]
+
+
+class Recorder:
+    """Decimated time series that grow as they fill (a long run reserves no more than it uses)."""
+
+    def __init__(self, expected: int, shapes: dict, dtypes: dict | None = None) -> None:
+        self.n = 0
+        cap = max(1, min(expected, 4096))
+        dtypes = dtypes or {}
+        self.data = {k: np.zeros((cap, *shp), dtype=dtypes.get(k, float)) for k, shp in shapes.items()}
+
+    def append(self, **values) -> None:
+        if self.n == len(next(iter(self.data.values()))):
+            self.data = {k: np.concatenate((a, np.zeros_like(a))) for k, a in self.data.items()}
+        for k, v in values.items():
+            self.data[k][self.n] = v
+        self.n += 1
+
+    def arrays(self) -> dict:
+        return {k: a[: self.n] for k, a in self.data.items()}
 POSITION_LIMIT = 1e5  # [m] beyond this a run is declared diverged
 
 
@@ -54,7 +74,7 @@ def simulate(
     steps = int(round(s.duration * s.physics.rate))
     outer_div = int(round(s.physics.rate / s.control.outer_rate))
     rec_div = max(1, int(round(s.physics.rate / s.output.record_rate)))
-    n_rec = steps // rec_div + 1
+    n_rec = steps // rec_div + 1  # samples a complete run records
 
     traj = build_trajectory(s.leader)
     state = initial_state(s, traj)
@@ -65,15 +85,10 @@ def simulate(
     guard = FollowerGuard(nf)
     transport = transport or make_transport(s)
 
-    rec_t = np.zeros(n_rec)
-    rec_x = np.zeros((n_rec, n, 12))
-    rec_ref = np.zeros((n_rec, 3))
-    rec_mode = np.zeros((n_rec, n), dtype=np.int8)
-    rec_rad = np.zeros((n_rec, nf))
-    rec_pe = np.zeros((n_rec, n))
-    rec_v = np.zeros((n_rec, n))
-    rec_att = np.zeros((n_rec, n))
-    rec_sep = np.zeros(n_rec)
+    rec = Recorder(n_rec, {
+        "t": (), "x": (n, 12), "ref": (3,), "mode": (n,), "rad": (nf,), "pe": (n,), "v": (n,),
+        "att": (n,), "sep": (),
+    }, {"mode": np.int8})
 
     a_des = np.zeros((n, 3))
     ref_pos = state[0, POS].copy()
@@ -81,7 +96,6 @@ def simulate(
     pe_max = sig_max = sig_rate_max = 0.0
     exit_status = "completed"
     stats: dict = {}
-    r_i = 0
     k = 0
     try:
         while True:
@@ -108,21 +122,19 @@ def simulate(
             pe_max = max(pe_max, info.pe_max)
             sig_max = max(sig_max, info.sigma_max)
             sig_rate_max = max(sig_rate_max, info.sigma_rate_max)
-            if k % rec_div == 0 and r_i < n_rec:
-                rec_t[r_i] = t
-                rec_x[r_i] = state
-                rec_ref[r_i] = ref_pos
-                rec_mode[r_i] = modes
-                rec_rad[r_i] = radius_errors(state, s.formation)
-                rec_pe[r_i] = np.max(np.abs(info.first_x_tilde), axis=1)
-                rec_att[r_i] = np.linalg.norm(wrap_angle(inner.euler_des - state[:, EULER]), axis=1)
+            if k % rec_div == 0:
+                vv = np.zeros(n)
                 if inner.is_l1:
-                    rec_v[r_i] = lyapunov_value(
+                    vv = lyapunov_value(
                         inner.design, info.first_x_tilde, info.first_theta_hat,
                         info.first_sigma_hat, np.zeros((n, 3)), info.first_sigma,
                     )
-                rec_sep[r_i] = min_pairwise_distance(state[1:, POS]) if nf > 1 else math.inf
-                r_i += 1
+                rec.append(
+                    t=t, x=state, ref=ref_pos, mode=modes, rad=radius_errors(state, s.formation),
+                    pe=np.max(np.abs(info.first_x_tilde), axis=1),
+                    att=np.linalg.norm(wrap_angle(inner.euler_des - state[:, EULER]), axis=1),
+                    v=vv, sep=min_pairwise_distance(state[1:, POS]) if nf > 1 else math.inf,
+                )
                 if progress is not None:
                     progress(t)
             if last:
@@ -137,10 +149,11 @@ def simulate(
         stats = transport.statistics() if hasattr(transport, "statistics") else {}
         transport.close()
     comm = dict(stats, failsafe_time=guard.failsafe_time) if stats or guard.failsafe_time else {}
+    r = rec.arrays()
     return Result(
-        comm=comm, scenario=s, times=rec_t[:r_i], states=rec_x[:r_i], reference=rec_ref[:r_i],
-        modes=rec_mode[:r_i], radius_error=rec_rad[:r_i], prediction_error=rec_pe[:r_i],
-        lyapunov=rec_v[:r_i], attitude_error=rec_att[:r_i], separation=rec_sep[:r_i],
+        comm=comm, scenario=s, times=r["t"], states=r["x"], reference=r["ref"],
+        modes=r["mode"], radius_error=r["rad"], prediction_error=r["pe"],
+        lyapunov=r["v"], attitude_error=r["att"], separation=r["sep"],
         min_separation_run=min_sep if nf > 1 else math.inf,
         prediction_error_max=pe_max, sigma_max=sig_max, sigma_rate_max=sig_rate_max,
         exit_status=exit_status, analysis=analysis if inner.is_l1 else None,

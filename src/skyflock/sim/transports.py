@@ -10,9 +10,10 @@ from ..scenarios.model import Scenario
 def make_transport(s: Scenario) -> Transport:
     if s.transport == "ideal":
         return IdealTransport(s.followers, s.faults.leader_silent)
+    from ..comms.config import load_xml
     from ..comms.dds import DdsSettings, DdsTransport
     from ..comms.qos import PROFILES
-    from ..comms.types import FormationConfig
+    from ..comms.messages import FormationConfig
     from ..comms.validate import ValidationLimits
 
     profile = s.qos if s.dds.qos == "custom" else PROFILES[s.dds.qos]
@@ -20,7 +21,7 @@ def make_transport(s: Scenario) -> Transport:
         profile=profile, profile_name=s.dds.qos, domain_id=s.dds.domain_id,
         tick_timeout=s.dds.tick_timeout, interface=s.dds.interface,
         limits=ValidationLimits(s.dds.position_bound, s.dds.speed_bound, s.dds.future_tolerance),
-        leader_silent=s.faults.leader_silent,
+        leader_silent=s.faults.leader_silent, xml=load_xml(s.dds.config_file),
     )
     f = s.formation
     config = FormationConfig(

@@ -1,0 +1,126 @@
+"""One process per vehicle over real DDS: launch, leader loss (SIGKILL), return."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from cyclonedds.core import Policy, Qos
+from cyclonedds.domain import Domain, DomainParticipant
+from cyclonedds.sub import DataReader
+from cyclonedds.topic import Topic
+
+from skyflock.comms.config import cyclone_xml, new_tag
+from skyflock.comms.dds import close
+from skyflock.comms.messages import VEHICLE_STATE_TOPIC, VehicleState
+from skyflock.sim.modes import Mode
+
+pytestmark = pytest.mark.slow
+CMD = [sys.executable, "-m", "skyflock"]
+
+
+def test_launch_paper_fig6_converges(tmp_path: Path) -> None:
+    """skyflock launch paper-fig6 (4 processes) converges like the in-process run."""
+    out = tmp_path / "o"
+    p = subprocess.run([*CMD, "launch", "paper-fig6", "--out", str(out), "--set", "duration=12"],
+                       capture_output=True, text=True, timeout=240)
+    assert p.returncode == 0, p.stdout + p.stderr
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["exit_status"] == "completed" and m["converged"] is True
+    assert m["formation_radius_error_final"] < 0.05 * 3.0
+    assert m["min_follower_separation"] >= 0.9 * 2.0
+    assert m["l1_prediction_error_max"] <= m["l1_prediction_error_bound"]
+    c = m["comms"]
+    assert c["mode"] == "distributed" and c["lost"] == 0
+    assert set(c["agent_exit_codes"].values()) == {0}
+    for fig in ("trajectories.png", "formation.png", "l1.png"):
+        assert (out / fig).exists()
+    rows = (out / "timeseries.csv").read_text().splitlines()
+    assert len(rows) > 1 + 4 * 1000
+
+
+class Watcher:
+    """A real DDS reader in the test: what modes do the followers publish, and when?"""
+
+    def __init__(self, domain_id: int, tag: str) -> None:
+        self.dom = Domain(domain_id, cyclone_xml(tag))
+        self.dp = DomainParticipant(domain_id)
+        q = Qos(Policy.Reliability.Reliable(0), Policy.History.KeepAll)
+        self.reader = DataReader(self.dp, Topic(self.dp, VEHICLE_STATE_TOPIC, VehicleState, qos=q), qos=q)
+        self.log: list[tuple[float, int, int]] = []  # (wall, vehicle, mode)
+
+    def poll(self, seconds: float) -> None:
+        end = time.time() + seconds
+        while time.time() < end:
+            for s in self.reader.take(N=4096):
+                if s.sample_info.valid_data:
+                    self.log.append((time.time(), s.vehicle_id, s.mode))
+            time.sleep(0.005)
+
+    def first_time_all(self, followers, mode: int, after: float) -> float | None:
+        seen = {}
+        for t, v, m in self.log:
+            if t >= after and v in followers and m == mode and v not in seen:
+                seen[v] = t
+        return max(seen.values()) if len(seen) == len(followers) else None
+
+    def close(self) -> None:
+        close(self.dp, self.dom)
+
+
+def _agent(vid: int, tag: str, start_at: float, out: Path, over: list[str]) -> subprocess.Popen:
+    cmd = [*CMD, "agent", "paper-fig6", "--id", str(vid), "--tag", tag, "--start-at",
+           f"{start_at:.6f}", "--out", str(out)]
+    for o in over:
+        cmd += ["--set", o]
+    return subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+
+
+def test_leader_sigkill_failsafe_and_return(tmp_path: Path) -> None:
+    """SIGKILL the leader: every follower publishes HOLD within two deadline periods; a new
+    leader process brings them back to FORMATION."""
+    tag = new_tag()
+    domain_id = 200 + os.getpid() % 30
+    over = ["duration=40", f"dds.domain_id={domain_id}"]
+    timeout = 0.2  # failsafe.timeout: the follower's deadline on leader data
+    start_at = time.time() + 5.0
+    procs = {v: _agent(v, tag, start_at, tmp_path, over) for v in range(4)}
+    w = Watcher(domain_id, tag)
+    try:
+        w.poll(start_at + 6.0 - time.time())  # formation forms
+        assert w.first_time_all({1, 2, 3}, Mode.FORMATION, start_at) is not None
+        procs[0].send_signal(signal.SIGKILL)
+        t_kill = time.time()
+        procs[0].wait(timeout=10)
+        w.poll(3.0)
+        t_hold = w.first_time_all({1, 2, 3}, Mode.HOLD, t_kill)
+        assert t_hold is not None, "followers never published HOLD"
+        assert t_hold - t_kill <= 2 * timeout, f"failsafe after {t_hold - t_kill:.3f} s"
+        # no follower flew on in formation mode after the failsafe time
+        late = [m for t, v, m in w.log if v > 0 and t > t_kill + 2 * timeout and m == Mode.FORMATION]
+        assert not late
+        procs[0] = _agent(0, tag, start_at, tmp_path, over)  # a leader returns
+        t_back = time.time()
+        w.poll(15.0)
+        t_resume = w.first_time_all({1, 2, 3}, Mode.FORMATION, t_back)
+        assert t_resume is not None, "followers did not resume formation"
+    finally:
+        for p in procs.values():
+            if p.poll() is None:
+                p.send_signal(signal.SIGTERM)
+        for p in procs.values():
+            try:
+                p.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                p.kill()
+        w.close()
+    # the followers' own records agree: hold while the leader was gone
+    rec = np.load(tmp_path / "vehicle-1.npz")
+    assert Mode.HOLD in set(rec["modes"].tolist()) and Mode.FORMATION in set(rec["modes"].tolist())
