@@ -20,7 +20,10 @@ from cyclonedds.topic import Topic
 from skyflock.comms.config import cyclone_xml, new_tag
 from skyflock.comms.dds import close
 from skyflock.comms.messages import VEHICLE_STATE_TOPIC, VehicleState
+from skyflock.metrics.summary import summarize
+from skyflock.scenarios import load
 from skyflock.sim.modes import Mode
+from skyflock.sim.runner import run
 
 pytestmark = pytest.mark.slow
 CMD = [sys.executable, "-m", "skyflock"]
@@ -42,8 +45,15 @@ def test_launch_paper_fig6_converges(tmp_path: Path) -> None:
     assert set(c["agent_exit_codes"].values()) == {0}
     for fig in ("trajectories.png", "formation.png", "l1.png"):
         assert (out / fig).exists()
-    rows = (out / "timeseries.csv").read_text().splitlines()
-    assert len(rows) > 1 + 4 * 1000
+    # the same scenario in one process: trajectories agree within the documented 0.1 m
+    ref = run(load("paper-fig6", ["duration=12"]))
+    data = np.genfromtxt(out / "timeseries.csv", delimiter=",", names=True)
+    pos = np.stack((data["x"], data["y"], data["z"]), axis=1).reshape(-1, 4, 3)
+    n = min(len(pos), len(ref.times))
+    assert n >= 1000
+    assert np.max(np.linalg.norm(pos[:n] - ref.states[:n, :, 0:3], axis=2)) < 0.1
+    mi = summarize(ref)
+    assert abs(m["settling_time"] - mi["settling_time"]) < 0.1
 
 
 class Watcher:

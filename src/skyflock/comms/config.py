@@ -59,3 +59,9 @@ def load_xml(path: str) -> str | None:
             return fh.read()
     except OSError as exc:
         raise TransportError(f"dds.config_file: cannot read {path!r} ({exc.strerror})") from None
+
+
+def loss_internal(fraction: float) -> str:
+    """Cyclone's own packet-drop test option: each outgoing packet lost with this probability."""
+    permille = int(round(1000 * fraction))
+    return f"<Test><XmitLossiness>{permille}</XmitLossiness></Test>" if permille else ""

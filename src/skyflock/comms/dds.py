@@ -9,6 +9,11 @@ time) until each follower's reader has the tick's samples from every other
 vehicle, so what a run delivers depends on the QoS and the network, not on
 thread scheduling. Ages (tick time - stamp) are in sim time. Every sample
 passes the validator before it can reach a controller.
+
+Within one process Cyclone hands samples from writer to reader directly
+(local delivery): in-process runs exercise the DDS API, QoS matching, history,
+durability and the validator, but no network. Network effects (latency,
+loss, retransmission) need one process per vehicle: ``skyflock launch``.
 """
 
 from __future__ import annotations
@@ -72,6 +77,7 @@ class DdsSettings:
     limits: ValidationLimits = ValidationLimits()
     xml: str | None = None  # a complete Cyclone configuration instead of the default
     leader_silent: tuple[float, ...] = ()  # [start, end) sim seconds: the leader does not write
+    xmit_loss: float = 0.0  # fraction of packets Cyclone drops on send (test option)
 
 
 class DdsTransport:
@@ -80,6 +86,11 @@ class DdsTransport:
     name = "dds"
 
     def __init__(self, vehicles: int, settings: DdsSettings, config: FormationConfig) -> None:
+        if settings.xmit_loss > 0.0:
+            raise TransportError(
+                "dds.xmit_loss: in one process Cyclone delivers between participants without "
+                "the network, so packets cannot be lost; use 'skyflock launch' for lossy links"
+            )
         self.n = vehicles
         self.settings = settings
         self.tag = new_tag()
@@ -124,6 +135,13 @@ class DdsTransport:
             if all(r.get_subscription_matched_status().current_count >= self.n - 1
                    for r in self.readers[1:]):
                 break
+            for j, r in enumerate(self.readers[1:], start=1):
+                st = r.get_requested_incompatible_qos_status()
+                if st.total_count:
+                    raise TransportError(
+                        f"dds: vehicle {j}'s reader and a writer have incompatible QoS "
+                        f"(policy id {st.last_policy_id}); check the [qos] section"
+                    )
             time.sleep(0.002)
         else:
             raise TransportError(

@@ -17,11 +17,14 @@ import dataclasses
 import json
 import math
 import signal
+import sys
 import time
 from collections import Counter
 from pathlib import Path
 
 import numpy as np
+
+from cyclonedds.core import DDSException
 
 from ..comms.config import load_xml
 from ..comms.contracts import SwarmView
@@ -54,7 +57,7 @@ class Agent:
         profile = s.qos if s.dds.qos == "custom" else PROFILES[s.dds.qos]
         self.profile = profile
         self.ep = VehicleEndpoint(s.dds.domain_id, tag, profile, interface=interface,
-                                  xml=load_xml(s.dds.config_file),
+                                  xml=load_xml(s.dds.config_file), xmit_loss=s.dds.xmit_loss,
                                   reader=not self.is_leader, leader=self.is_leader,
                                   max_participants=max(120, s.vehicles + 20))
         self.traj = build_trajectory(s.leader)
@@ -73,6 +76,8 @@ class Agent:
         self.seq = 0
         self.sent = 0
         self.late_ticks = 0
+        self.write_timeouts = 0
+        self.pe_max = self.sigma_max = self.sigma_rate_max = 0.0
         self.stop = False
         self.a_des = np.zeros((1, 3))
 
@@ -115,6 +120,9 @@ class Agent:
             self._command(t, view, tick)
             before = self.state
             self.state, info = self.inner.run(self.state, sub)
+            self.pe_max = max(self.pe_max, info.pe_max)
+            self.sigma_max = max(self.sigma_max, info.sigma_max)
+            self.sigma_rate_max = max(self.sigma_rate_max, info.sigma_rate_max)
             if k % rec_every == 0:
                 self._record(t, before, info)
             if not np.all(np.isfinite(self.state)):
@@ -139,13 +147,25 @@ class Agent:
     def _publish(self, now: float) -> None:
         self.seq += 1
         st = self.state[0]
-        self.ep.writer.write(VehicleState(
+        sample = VehicleState(
             self.vid, self.seq, now, st[POS].tolist(), st[VEL].tolist(), self.a_des[0].tolist(),
-            st[EULER].tolist(), st[RATES].tolist(), 0 if self.is_leader else 1, int(self.mode)))
+            st[EULER].tolist(), st[RATES].tolist(), 0 if self.is_leader else 1, int(self.mode))
+        try:
+            self.ep.writer.write(sample)
+        except DDSException as exc:
+            # RELIABLE + KEEP_ALL blocks up to max_blocking_time when readers lag, then gives
+            # up on this sample: count it and fly on (the next tick publishes a newer state)
+            if exc.code != DDSException.DDS_RETCODE_TIMEOUT:
+                raise
+            self.write_timeouts += 1
+            return
         self.sent += 1
 
     def _receive(self, now: float) -> SwarmView | None:
         for ev in self.ep.drain_events():
+            if ev.kind == "incompatible_qos" and not self.events[ev.kind]:
+                print(f"vehicle {self.vid}: warning: a writer offers QoS incompatible with this "
+                      "reader; its samples will not arrive", file=sys.stderr, flush=True)
             self.events[ev.kind] += 1
         if self.ep.reader is None:
             return None
@@ -219,6 +239,8 @@ class Agent:
         stats = {
             "vehicle": self.vid, "status": status, "sent": self.sent,
             "late_ticks": self.late_ticks, "cpu_time": getattr(self, "cpu", None),
+            "write_timeouts": self.write_timeouts, "prediction_error_max": self.pe_max,
+            "sigma_max": self.sigma_max, "sigma_rate_max": self.sigma_rate_max,
             "rejected": dict(self.validator.rejected), "dds_events": dict(self.events),
             "failsafe_time": self.guard.failsafe_time,
             "formation_config_received": self.config is not None or self.is_leader,

@@ -13,7 +13,7 @@ from cyclonedds.pub import DataWriter
 from cyclonedds.sub import DataReader
 from cyclonedds.topic import Topic
 
-from ..comms.config import cyclone_xml
+from ..comms.config import cyclone_xml, loss_internal
 from ..comms.dds import close
 from ..comms.qos import CONFIG_QOS, QosProfile
 from ..comms.messages import FORMATION_CONFIG_TOPIC, VEHICLE_STATE_TOPIC, FormationConfig, VehicleState
@@ -59,9 +59,10 @@ class VehicleEndpoint:
 
     def __init__(self, domain_id: int, tag: str | None, profile: QosProfile, *,
                  interface: str = "lo", xml: str | None = None, reader: bool = True,
-                 leader: bool = False, max_participants: int = 120) -> None:
-        self.domain = Domain(domain_id, xml or cyclone_xml(tag, interface,
-                                                           max_participants=max_participants))
+                 leader: bool = False, max_participants: int = 120, xmit_loss: float = 0.0) -> None:
+        self.domain = Domain(domain_id, xml or cyclone_xml(
+            tag, interface, max_participants=max_participants,
+            extra_internal=loss_internal(xmit_loss)))
         self.participant = DomainParticipant(domain_id)
         qos = profile.to_qos()
         topic = Topic(self.participant, VEHICLE_STATE_TOPIC, VehicleState, qos=qos)

@@ -141,8 +141,11 @@ def merge(s: Scenario, agents_dir: Path, wall: float) -> Result:
         scenario=s, times=times[sl], states=states[sl], reference=ref[sl], modes=modes[sl],
         radius_error=rad, prediction_error=pe[sl], lyapunov=lyap[sl], attitude_error=att[sl],
         separation=sep, min_separation_run=float(np.min(sep)) if len(sep) else math.inf,
-        prediction_error_max=float(np.nanmax(pe[sl])) if last else 0.0,
-        sigma_max=math.nan, sigma_rate_max=math.nan, exit_status=exit_status,
+        prediction_error_max=max((st.get("prediction_error_max", 0.0) for st in stats.values()),
+                                 default=0.0),
+        sigma_max=max((st.get("sigma_max", 0.0) for st in stats.values()), default=0.0),
+        sigma_rate_max=max((st.get("sigma_rate_max", 0.0) for st in stats.values()), default=0.0),
+        exit_status=exit_status,
         analysis=analysis if s.control.rate_controller == "l1" else None, wall_time=wall,
         comm=_merge_stats(s, stats),
     )
@@ -150,12 +153,13 @@ def merge(s: Scenario, agents_dir: Path, wall: float) -> Result:
 
 def _merge_stats(s: Scenario, stats: dict) -> dict:
     links, ages, rejected, events = {}, [], {}, {}
-    sent = received = lost = late = 0
+    sent = received = lost = late = timeouts = 0
     cpu = {}
     fs = 0.0
     for vid, st in stats.items():
         sent += st["sent"]
         late += st["late_ticks"]
+        timeouts += st.get("write_timeouts", 0)
         cpu[str(vid)] = st["cpu_time"]
         fs += st["failsafe_time"]
         for k, v in st["rejected"].items():
@@ -174,6 +178,6 @@ def _merge_stats(s: Scenario, stats: dict) -> dict:
         "received": received, "lost": lost,
         "delivered_fraction": received / (received + lost) if received + lost else None,
         "sample_age_p50": float(np.percentile(a, 50)), "sample_age_p99": float(np.percentile(a, 99)),
-        "rejected": rejected, "dds_events": events, "late_ticks": late, "cpu_time": cpu,
+        "rejected": rejected, "dds_events": events, "late_ticks": late, "write_timeouts": timeouts, "cpu_time": cpu,
         "failsafe_time": fs, "links": links,
     }

@@ -246,6 +246,7 @@ RULES: dict[str, Any] = {
     "dds.tick_timeout": Num(0.0, 10.0, lo_open=True),
     "dds.interface": Text(64),
     "dds.config_file": Text(4096),
+    "dds.xmit_loss": Num(0.0, 0.9),
     "dds.position_bound": Num(0.0, 1e7, lo_open=True),
     "dds.speed_bound": Num(0.0, 1e4, lo_open=True),
     "dds.future_tolerance": Num(0.0, 3600.0),

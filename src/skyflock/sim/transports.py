@@ -22,6 +22,7 @@ def make_transport(s: Scenario) -> Transport:
         tick_timeout=s.dds.tick_timeout, interface=s.dds.interface,
         limits=ValidationLimits(s.dds.position_bound, s.dds.speed_bound, s.dds.future_tolerance),
         leader_silent=s.faults.leader_silent, xml=load_xml(s.dds.config_file),
+        xmit_loss=s.dds.xmit_loss,
     )
     f = s.formation
     config = FormationConfig(
