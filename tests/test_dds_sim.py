@@ -69,3 +69,16 @@ def test_land_failsafe_descends() -> None:
     z0 = res.states[np.argmin(abs(t - 5.0)), 1:, 2]
     z1 = res.states[-1, 1:, 2]
     np.testing.assert_allclose(z0 - z1, s.failsafe.land_speed * (t[-1] - 5.0), atol=0.1)
+
+
+def test_custom_qos_profile_from_the_scenario() -> None:
+    """A [qos] profile from the scenario (keep last 5, deadline, liveliness lease, lifespan) is used."""
+    s = load("paper-fig6", ["duration=3", "dds.qos='custom'", "qos.history='keep_last'",
+                            "qos.depth=5", "qos.deadline=1.0", "qos.lease=2.0", "qos.lifespan=5.0",
+                            "qos.reliability='reliable'", "qos.max_blocking_time=0.05"])
+    m = summarize(run(s))
+    prof = m["comms"]["qos_profile"]
+    assert m["comms"]["qos"] == "custom"
+    assert prof["history"] == "keep_last" and prof["depth"] == 5 and prof["deadline"] == 1.0
+    assert prof["lease"] == 2.0 and prof["lifespan"] == 5.0
+    assert m["comms"]["delivered_fraction"] == 1.0 and m["comms"]["deadline_misses"] == 0

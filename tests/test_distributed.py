@@ -134,3 +134,42 @@ def test_leader_sigkill_failsafe_and_return(tmp_path: Path) -> None:
     # the followers' own records agree: hold while the leader was gone
     rec = np.load(tmp_path / "vehicle-1.npz")
     assert Mode.HOLD in set(rec["modes"].tolist()) and Mode.FORMATION in set(rec["modes"].tolist())
+
+
+def test_monitor_shows_every_vehicle(tmp_path: Path) -> None:
+    """skyflock monitor prints a table row per vehicle it hears, with role, mode and sample age."""
+    from cyclonedds.pub import DataWriter
+
+    from skyflock.comms.messages import FORMATION_CONFIG_TOPIC, FormationConfig
+    from skyflock.comms.qos import CONFIG_QOS, QOS2
+
+    tag = new_tag()
+    domain_id = 150 + os.getpid() % 40
+    dom = Domain(domain_id, cyclone_xml(tag))
+    dp = DomainParticipant(domain_id)
+    q = QOS2.to_qos()
+    w = DataWriter(dp, Topic(dp, VEHICLE_STATE_TOPIC, VehicleState, qos=q), qos=q)
+    cq = CONFIG_QOS.to_qos()
+    cw = DataWriter(dp, Topic(dp, FORMATION_CONFIG_TOPIC, FormationConfig, qos=cq), qos=cq)
+    cw.write(FormationConfig(0, 3.0, 2.0, 2.0, 15.0, 2.5, "absolute", "horizontal", 0.0, "ring"))
+    mon = subprocess.Popen([*CMD, "monitor", "--tag", tag, "--domain", str(domain_id),
+                            "--duration", "20"], stdout=subprocess.PIPE, text=True)
+    try:
+        for k in range(300):
+            for vid, x in ((0, 0.0), (1, 3.5), (2, -2.0)):
+                w.write(VehicleState(vid, k + 1, time.time(), [x, 0.0, 5.0], [0.0] * 3, [0.0] * 3,
+                                     [0.0] * 3, [0.0] * 3, 0 if vid == 0 else 1, 0 if vid == 0 else 2))
+            time.sleep(0.01)
+        mon.terminate()
+        text, _ = mon.communicate(timeout=20)
+    finally:
+        if mon.poll() is None:
+            mon.kill()
+        close(dp, dom)
+    last = text.strip().split("\n\n")[-1].splitlines()
+    assert last[0].split()[:3] == ["id", "role", "mode"]
+    rows = {int(r.split()[0]): r.split() for r in last[1:]}
+    assert set(rows) == {0, 1, 2}
+    assert rows[0][1:3] == ["leader", "track"] and rows[2][1:3] == ["follower", "hold"]
+    assert float(rows[1][6]) == pytest.approx(0.5, abs=1e-6)  # radius error: 3.5 m - r
+    assert float(rows[2][6]) == pytest.approx(-1.0, abs=1e-6)
