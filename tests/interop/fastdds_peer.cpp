@@ -272,12 +272,16 @@ int run_pub(int domain, double seconds, double x, double y, double z)
     cq.durability().kind = TRANSIENT_LOCAL_DURABILITY_QOS;
     cq.history().kind = KEEP_LAST_HISTORY_QOS;
     cq.history().depth = 1;
+    cq.reliable_writer_qos().times.heartbeatPeriod = eprosima::fastrtps::Duration_t(0, 100000000);
     DataWriter* cw = pub && ctopic ? pub->create_datawriter(ctopic, cq) : nullptr;
 
     DataWriterQos sq = DATAWRITER_QOS_DEFAULT;
     sq.reliability().kind = RELIABLE_RELIABILITY_QOS;
     sq.history().kind = KEEP_ALL_HISTORY_QOS;
     sq.durability().kind = VOLATILE_DURABILITY_QOS;
+    // Heartbeat every 100 ms, not Fast DDS's default 3 s: a newly matched Cyclone reader
+    // gets in sync with this writer only at a heartbeat, and drops what came before.
+    sq.reliable_writer_qos().times.heartbeatPeriod = eprosima::fastrtps::Duration_t(0, 100000000);
     DataWriter* sw = pub && stopic ? pub->create_datawriter(stopic, sq) : nullptr;
     if (!cw || !sw)
     {
