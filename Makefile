@@ -1,13 +1,13 @@
 # skyflock: one file to set up and run everything.
 #   make run    set up (.venv) and run the main job: the paper's formation, figures + metrics
-#   make test   set up (.venv) and run the test suite
+#   make test   set up (.venv) and run the test suite (as root: installs Fast DDS for the interop tests)
 #   make paper  every paper scenario into out/
 PYTHON ?= python3
 VENV   ?= .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: setup run test paper clean
+.PHONY: setup run test paper clean interop-deps
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -20,7 +20,18 @@ setup: $(STAMP)
 run: setup
 	$(BIN)/skyflock run paper-fig6 --out out/paper-fig6
 
-test: setup
+# Fast DDS 2.9 (Debian packages) for tests/test_interop.py; without it those tests skip.
+INTEROP_PKGS := libfastrtps-dev fastddsgen
+
+interop-deps:
+	@if command -v fastddsgen >/dev/null 2>&1; then :; \
+	elif [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then \
+		export DEBIAN_FRONTEND=noninteractive; \
+		apt-cache show $(INTEROP_PKGS) >/dev/null 2>&1 || apt-get update -qq || exit 1; \
+		apt-get install -y -qq $(INTEROP_PKGS) || exit 1; \
+	else echo "interop-deps: fastddsgen not found and not root: the Fast DDS interop tests will skip"; fi
+
+test: setup interop-deps
 	$(BIN)/python -m pytest
 
 paper: setup

@@ -23,6 +23,7 @@ import json
 import math
 import os
 import shutil
+import signal
 import struct
 import subprocess
 import sys
@@ -99,9 +100,17 @@ def _run_driver(args: list[str], timeout: float) -> dict:
     netns = _netns_ok()
     if netns:
         cmd = ["unshare", "-n", "sh", "-c", 'ip link set lo up && exec "$0" "$@"', *cmd]
-    p = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, env=_child_env())
-    lines = [ln for ln in p.stdout.splitlines() if ln.startswith(RESULT)]
-    assert p.returncode == 0 and lines, f"driver failed ({p.returncode}):\n{p.stdout}\n{p.stderr}"
+    # its own process group, so a hung run takes the peer and the agents with it
+    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                         env=_child_env(), start_new_session=True)
+    try:
+        stdout, stderr = p.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        os.killpg(p.pid, signal.SIGKILL)
+        stdout, stderr = p.communicate()
+        pytest.fail(f"driver timed out after {timeout:.0f} s:\n{stdout}\n{stderr}")
+    lines = [ln for ln in stdout.splitlines() if ln.startswith(RESULT)]
+    assert p.returncode == 0 and lines, f"driver failed ({p.returncode}):\n{stdout}\n{stderr}"
     res = json.loads(lines[-1][len(RESULT):])
     if netns:  # both sides really ran where only loopback exists
         assert res["interfaces"] == ["lo"], res["interfaces"]

@@ -119,6 +119,9 @@ class DdsTransport:
         self.sent = [0] * vehicles
         self.validators = [SampleValidator(vehicles, own_id=i, limits=settings.limits)
                            for i in range(vehicles)]
+        for v in self.validators:  # only our own writers may speak for our vehicles
+            for i, w in enumerate(self.writers):
+                v.pin(i, w.get_instance_handle())
         self.links: dict[tuple[int, int], LinkStats] = {
             (i, j): LinkStats() for j in range(1, vehicles) for i in range(vehicles) if i != j
         }

@@ -13,8 +13,12 @@ sample under that id from another writer is rejected while the owner has
 been heard within ``rebind_after`` seconds (after that the id may move to a
 new writer: a vehicle that restarted). A sample carrying the receiver's own
 id is always an impostor (its own writer is ignored at the DDS level).
-Telling writers apart by their DDS handle stops a careless or hostile
-program on the network; stopping a determined one needs DDS Security.
+When the receiver knows the legitimate writers beforehand (the in-process
+transport creates them), ids are pinned to them for good. Otherwise the
+first writer wins, so a hostile program that speaks first under a free id
+owns it: telling writers apart by their DDS handle stops a careless or
+hostile program on the network, stopping a determined one needs DDS
+Security's authentication.
 """
 
 from __future__ import annotations
@@ -50,7 +54,12 @@ class SampleValidator:
     limits: ValidationLimits = field(default_factory=ValidationLimits)
     last_seq: dict[int, int] = field(default_factory=dict)
     owner: dict[int, tuple[int, float]] = field(default_factory=dict)  # id -> (writer, last heard)
+    pinned: dict[int, int] = field(default_factory=dict)  # id -> the only writer ever accepted
     rejected: Counter = field(default_factory=Counter)
+
+    def pin(self, vid: int, writer: int) -> None:
+        """Accept ``vid`` only from ``writer`` (a DDS publication handle), for good."""
+        self.pinned[vid] = writer & 0xFFFF_FFFF_FFFF_FFFF
 
     def check(self, s: VehicleState, now: float, writer: int | None = None) -> str | None:
         """None if the sample is acceptable, else the reason (also counted).
@@ -69,6 +78,8 @@ class SampleValidator:
         return reason
 
     def _ownership(self, vid: int, writer: int, now: float) -> str | None:
+        if vid in self.pinned:
+            return None if self.pinned[vid] == writer & 0xFFFF_FFFF_FFFF_FFFF else "impostor"
         held = self.owner.get(vid)
         if held is None or held[0] == writer:
             return None

@@ -180,7 +180,8 @@ class Agent:
                 link.lost += smp.seq - link.last_seq - 1
             link.last_seq, link.last_stamp = smp.seq, smp.stamp
             link.received += 1
-            link.ages.append(now - smp.stamp)
+            if smp.stamp >= self.start_at:  # a foreign leader's backlog from before the start
+                link.ages.append(now - smp.stamp)
             if smp.stamp >= self.known_stamp[smp.vehicle_id]:
                 self.known[smp.vehicle_id] = (*smp.position, *smp.velocity, *smp.acceleration)
                 self.known_stamp[smp.vehicle_id] = smp.stamp

@@ -123,13 +123,19 @@ def _flatten(doc: Mapping[str, Any]) -> dict[str, Any]:
     return flat
 
 
+def _printable(key: str) -> str:
+    """A key as it can be shown on one line (odd characters quoted)."""
+    return key if key.isprintable() and key.strip() == key and key else repr(key)
+
+
 def _unknown(key: str) -> str:
-    section = key.split(".", 1)[0]
+    shown = _printable(str(key))
+    section = str(key).split(".", 1)[0]
     if "." in key and section in SECTIONS:
         keys = sorted(k.split(".", 1)[1] for k in RULES if k.startswith(section + "."))
-        return f"{key}: unknown key (known in [{section}]: {', '.join(keys)})"
+        return f"{shown}: unknown key (known in [{section}]: {', '.join(keys)})"
     top = sorted([k for k in RULES if "." not in k] + [f"[{s}]" for s in SECTIONS])
-    return f"{key}: unknown key (known: {', '.join(top)})"
+    return f"{shown}: unknown key (known: {', '.join(top)})"
 
 
 def _build(values: Mapping[str, Any]) -> Scenario:
