@@ -10,7 +10,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from cyclonedds._clayer import ddspy_write
-from cyclonedds.core import DDSException
 from cyclonedds.pub import DataWriter
 from cyclonedds.topic import Topic
 from hypothesis import HealthCheck, given, settings

@@ -56,6 +56,18 @@ class LinkStats:
     last_seq: int | None = None
     last_stamp: float | None = None
 
+    def record(self, seq: int, stamp: float, now: float, deadline: float = math.inf,
+               keep_age: bool = True) -> None:
+        """Account for one accepted sample: gaps, deadline, age."""
+        if self.last_seq is not None and seq > self.last_seq + 1:
+            self.lost += seq - self.last_seq - 1
+        if self.last_stamp is not None and math.isfinite(deadline) and stamp - self.last_stamp > deadline:
+            self.deadline_misses += 1
+        self.last_seq, self.last_stamp = seq, stamp
+        self.received += 1
+        if keep_age:
+            self.ages.append(now - stamp)
+
     def summary(self) -> dict:
         a = np.asarray(self.ages) if self.ages else np.zeros(1)
         return {
@@ -195,14 +207,7 @@ class DdsTransport:
             if validator.check(s, now, s.sample_info.publication_handle) is not None:
                 continue
             link = self.links[(s.vehicle_id, j)]
-            if link.last_seq is not None and s.seq > link.last_seq + 1:
-                link.lost += s.seq - link.last_seq - 1
-            dl = self.settings.profile.deadline
-            if link.last_stamp is not None and math.isfinite(dl) and s.stamp - link.last_stamp > dl:
-                link.deadline_misses += 1
-            link.last_seq, link.last_stamp = s.seq, s.stamp
-            link.received += 1
-            link.ages.append(now - s.stamp)
+            link.record(s.seq, s.stamp, now, self.settings.profile.deadline)
             if s.stamp >= self.known_stamp[j, s.vehicle_id]:
                 self.known[j, s.vehicle_id] = (*s.position, *s.velocity, *s.acceleration)
                 self.known_stamp[j, s.vehicle_id] = s.stamp

@@ -175,13 +175,9 @@ class Agent:
                 continue
             if self.validator.check(smp, now, smp.sample_info.publication_handle) is not None:
                 continue
-            link = self.links[smp.vehicle_id]
-            if link.last_seq is not None and smp.seq > link.last_seq + 1:
-                link.lost += smp.seq - link.last_seq - 1
-            link.last_seq, link.last_stamp = smp.seq, smp.stamp
-            link.received += 1
-            if smp.stamp >= self.start_at:  # a foreign leader's backlog from before the start
-                link.ages.append(now - smp.stamp)
+            # a foreign leader's backlog from before the common start is not an age
+            self.links[smp.vehicle_id].record(smp.seq, smp.stamp, now, self.profile.deadline,
+                                              keep_age=smp.stamp >= self.start_at)
             if smp.stamp >= self.known_stamp[smp.vehicle_id]:
                 self.known[smp.vehicle_id] = (*smp.position, *smp.velocity, *smp.acceleration)
                 self.known_stamp[smp.vehicle_id] = smp.stamp

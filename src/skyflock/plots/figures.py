@@ -113,7 +113,7 @@ def l1_analysis(res: Result, path: Path) -> Path:
 def comparison(res: Result, path: Path) -> Path:
     """This run beside its comparison runs (baseline controller, nominal inertia)."""
     runs = {f"{res.scenario.control.rate_controller}, uncertainty {res.scenario.uncertainty.inertia:.0%}": res}
-    for name, other in res.comparisons.items():
+    for other in res.comparisons.values():
         runs[f"{other.scenario.control.rate_controller}, uncertainty {other.scenario.uncertainty.inertia:.0%}"] = other
     fig, axes = plt.subplots(1, len(runs) + 1, figsize=(4.2 * (len(runs) + 1), 4.4))
     for ax, (label, r) in zip(axes[:-1], runs.items(), strict=True):
