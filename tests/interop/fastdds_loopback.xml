@@ -7,7 +7,7 @@
   * discovery (metatraffic) and user data listen on unicast 127.0.0.1 only, with
     well-known ports (port 0 = computed from domain id and participant id);
   * no multicast locators at all, and the only initial peer is 127.0.0.1
-    (so no SPDP announcement ever goes to 239.255.0.1).
+    (so no SPDP announcement ever goes to a multicast group).
 
   fastdds_peer refuses to run unless this profile loads and checks out.
 -->

@@ -18,7 +18,6 @@ Definitions (F followers, r = formation.radius, L = formation.spacing):
 from __future__ import annotations
 
 import math
-from dataclasses import asdict
 from typing import Any
 
 import numpy as np
@@ -122,7 +121,3 @@ def summarize(res: Result) -> dict[str, Any]:
         out["comparison"] = comp
     out["scenario"] = s.to_dict()
     return out
-
-
-def analysis_dict(res: Result) -> dict[str, Any]:
-    return asdict(res.analysis) if res.analysis is not None else {}

@@ -16,6 +16,13 @@ from ..sim.result import Result  # noqa: E402
 DPI = 120
 
 
+def _save(fig, path: Path) -> Path:
+    fig.tight_layout()
+    fig.savefig(path, dpi=DPI)
+    plt.close(fig)
+    return path
+
+
 def write_all(res: Result, out: Path) -> list[Path]:
     """Every figure that applies to this run; returns the files written."""
     if len(res.times) < 2:
@@ -55,10 +62,7 @@ def trajectories(res: Result, path: Path) -> Path:
     ax.set_title(f"{res.scenario.name}: leader and {res.scenario.followers} followers")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7, loc="best")
-    fig.tight_layout()
-    fig.savefig(path, dpi=DPI)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def formation(res: Result, path: Path) -> Path:
@@ -80,10 +84,7 @@ def formation(res: Result, path: Path) -> Path:
     a2.legend(fontsize=7)
     a2.grid(alpha=0.3)
     fig.suptitle(f"{s.name}: formation")
-    fig.tight_layout()
-    fig.savefig(path, dpi=DPI)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def l1_analysis(res: Result, path: Path) -> Path:
@@ -104,10 +105,7 @@ def l1_analysis(res: Result, path: Path) -> Path:
     a2.set_xlabel("t [s]")
     a2.grid(alpha=0.3, which="both")
     fig.suptitle(f"{res.scenario.name}: L1 state predictor and Lyapunov function")
-    fig.tight_layout()
-    fig.savefig(path, dpi=DPI)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def comparison(res: Result, path: Path) -> Path:
@@ -133,7 +131,4 @@ def comparison(res: Result, path: Path) -> Path:
     ax.legend(fontsize=7)
     ax.grid(alpha=0.3)
     fig.suptitle(f"{res.scenario.name}: L1 vs baseline")
-    fig.tight_layout()
-    fig.savefig(path, dpi=DPI)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
