@@ -88,6 +88,15 @@ class Text:
         return v
 
 
+def _numbers(v: Any, n: int, bound: float) -> bool:
+    """v is a list of n finite numbers (not booleans) within +-bound."""
+    return (
+        isinstance(v, (list, tuple)) and len(v) == n
+        and all(not isinstance(x, bool) and isinstance(x, (int, float)) for x in v)
+        and all(math.isfinite(x) and abs(x) <= bound for x in v)
+    )
+
+
 @dataclass(frozen=True)
 class Vec3:
     bound: float = 1e6
@@ -96,12 +105,7 @@ class Vec3:
         return f"a list of 3 finite numbers within +-{_fmt(self.bound)}"
 
     def check(self, key: str, v: Any) -> tuple[float, float, float]:
-        ok = (
-            isinstance(v, (list, tuple)) and len(v) == 3
-            and all(not isinstance(x, bool) and isinstance(x, (int, float)) for x in v)
-            and all(math.isfinite(x) and abs(x) <= self.bound for x in v)
-        )
-        if not ok:
+        if not _numbers(v, 3, self.bound):
             raise ScenarioError(f"{key}: must be {self.describe()} (got {v!r:.80})")
         return (float(v[0]), float(v[1]), float(v[2]))
 
@@ -116,12 +120,7 @@ class Rows4:
             raise ScenarioError(f"{key}: must be {self.describe()} (got {v!r:.80})")
         rows = []
         for row in v:
-            ok = (
-                isinstance(row, (list, tuple)) and len(row) == 4
-                and all(not isinstance(x, bool) and isinstance(x, (int, float)) for x in row)
-                and all(math.isfinite(x) and abs(x) <= 1e6 for x in row)
-            )
-            if not ok:
+            if not _numbers(row, 4, 1e6):
                 raise ScenarioError(f"{key}: must be {self.describe()} (got row {row!r:.60})")
             rows.append(tuple(float(x) for x in row))
         if any(b[0] <= a[0] for a, b in zip(rows, rows[1:], strict=False)):
