@@ -29,10 +29,12 @@ from ..dynamics import EULER, POS, RATES, VEL
 from ..dynamics.rotations import wrap_angle
 from ..metrics.geometry import min_pairwise_distance, radius_errors
 from ..scenarios.model import Scenario
+from .kernel import HAVE_NUMBA
 from .modes import Mode
 from .result import Result
 from .setup import build_trajectory, initial_state
 from .stepper import FollowerGuard, InnerLoop, follower_acceleration, leader_acceleration
+from .tick_kernel import POSITION_LIMIT
 from .transports import make_transport
 
 Progress = Callable[[float], None]
@@ -56,7 +58,6 @@ class Recorder:
 
     def arrays(self) -> dict:
         return {k: a[: self.n] for k, a in self.data.items()}
-POSITION_LIMIT = 1e5  # [m] beyond this a run is declared diverged
 
 
 def simulate(
@@ -65,20 +66,27 @@ def simulate(
 ) -> Result:
     """Run one scenario to its end (or divergence, or Ctrl-C) and return everything recorded.
 
-    ``fast`` selects the compiled inner loop (default) or the NumPy reference.
+    ``fast`` (default) runs the compiled loop of ``sim/compiled.py``; ``fast=False`` the
+    readable NumPy reference below. Both give the same numbers (tested to 1e-9).
     """
     t_wall = time.perf_counter()
+    if fast and HAVE_NUMBA:
+        from .compiled import simulate_compiled
+
+        traj = build_trajectory(s.leader)
+        return simulate_compiled(s, traj, initial_state(s, traj), transport or make_transport(s),
+                                 progress, t_wall)
     q = s.vehicle
     n, nf = s.vehicles, s.followers
     dt = 1.0 / s.physics.rate
-    steps = int(round(s.duration * s.physics.rate))
-    outer_div = int(round(s.physics.rate / s.control.outer_rate))
-    rec_div = max(1, int(round(s.physics.rate / s.output.record_rate)))
+    steps = round(s.duration * s.physics.rate)
+    outer_div = round(s.physics.rate / s.control.outer_rate)
+    rec_div = max(1, round(s.physics.rate / s.output.record_rate))
     n_rec = steps // rec_div + 1  # samples a complete run records
 
     traj = build_trajectory(s.leader)
     state = initial_state(s, traj)
-    inner = InnerLoop(s, state, fast=fast)
+    inner = InnerLoop(s, state, fast=False)
     analysis = analyse(s.l1, q, q.inertia, inner.true_inertia[0])
     modes = np.full(n, Mode.FORMATION, dtype=np.int8)
     modes[0] = Mode.TRACK

@@ -55,9 +55,14 @@ def initial_positions(s: Scenario, leader_start: np.ndarray) -> np.ndarray:
 
 
 def _random_layout(s: Scenario, center: np.ndarray, z: float, rng: np.random.Generator) -> np.ndarray:
-    """Uniform in a disc of radius initial.radius, at least 1.2 L apart (and from the leader)."""
+    """Uniform in a disc of radius initial.radius, at least 1.2 L apart (and from the leader).
+
+    Accepted points are binned in square cells of side 1.2 L, so a candidate is compared
+    with the points of its 3 x 3 cells only (the same decisions as against all of them).
+    """
     gap = 1.2 * s.formation.spacing
     pts: list[np.ndarray] = []
+    cells: dict[tuple[int, int], list[np.ndarray]] = {}
     tries = 0
     while len(pts) < s.followers:
         tries += 1
@@ -71,9 +76,12 @@ def _random_layout(s: Scenario, center: np.ndarray, z: float, rng: np.random.Gen
         p = np.array([center[0] + r * math.cos(a), center[1] + r * math.sin(a), z])
         if np.hypot(*(p[:2] - center[:2])) < gap:
             continue
-        if pts and np.min(np.linalg.norm(np.asarray(pts) - p, axis=1)) < gap:
+        cx, cy = math.floor(p[0] / gap), math.floor(p[1] / gap)
+        near = [q for i in (-1, 0, 1) for j in (-1, 0, 1) for q in cells.get((cx + i, cy + j), ())]
+        if near and np.min(np.linalg.norm(np.asarray(near) - p, axis=1)) < gap:
             continue
         pts.append(p)
+        cells.setdefault((cx, cy), []).append(p)
     return np.asarray(pts)
 
 

@@ -1,0 +1,174 @@
+"""Neighbour search for the compiled outer loop (Numba): a spatial hash grid.
+
+The repulsion of eq. (50) acts only between followers closer than L, and the
+run's minimum separation needs only the closest pair, so neither needs all
+N^2 pairs. Points are binned into cubic cells of side h (squares on the
+horizontal plane); every pair closer than h lies in the same or an adjacent
+cell, so a query visits 9 (plane) or 27 (3D) cells. Cells live in a hash
+table of 2^k >= 2 M buckets (a vehicle spread of kilometres costs no memory)
+chained through ``nxt``; a bucket shared by two cells is harmless because
+every candidate's own cell is compared before its distance is.
+
+Building is O(M), a query O(1) per point while cells hold O(1) points: true
+for the repulsion (followers repel each other to at least L apart) and for
+the minimum distance, whose cell side starts at 1.25x the last tick's
+minimum and doubles until the closest pair is inside (exact: when the best
+pair found is closer than h, no pair closer than it can have been missed).
+Below ``DENSE_LIMIT`` points the O(M^2) loops are cheaper and are used
+instead. ``formation/potentials.py`` holds the readable NumPy reference
+(SciPy k-d tree); the tests check both give the same forces.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .kernel import njit
+
+DENSE_LIMIT = 32  # up to this many points: all pairs
+COINCIDENT = 1e-9  # [m] as formation.potentials: closer points have no direction, no force
+
+
+def table_size(m: int) -> int:
+    """Buckets for m points: the power of two >= 2 m (at least 16)."""
+    size = 16
+    while size < 2 * m:
+        size *= 2
+    return size
+
+
+@njit(cache=True)
+def _bucket(c0, c1, c2, mask):
+    return ((c0 * 73856093) ^ (c1 * 19349663) ^ (c2 * 83492791)) & mask
+
+
+@njit(cache=True)
+def build_grid(pos, kdim, h, cells, heads, nxt):
+    """Bin rows of ``pos`` (M, 3) by their first ``kdim`` coordinates into cells of side h."""
+    heads[:] = -1
+    mask = heads.shape[0] - 1
+    for i in range(pos.shape[0]):
+        for a in range(3):
+            cells[i, a] = math.floor(pos[i, a] / h) if a < kdim else 0
+        b = _bucket(cells[i, 0], cells[i, 1], cells[i, 2], mask)
+        nxt[i] = heads[b]
+        heads[b] = i
+
+
+@njit(cache=True)
+def _pair_force(pos, i, j, kdim, spacing, gain, out):
+    d2 = 0.0
+    for a in range(kdim):
+        e = pos[i, a] - pos[j, a]
+        d2 += e * e
+    d = math.sqrt(d2)
+    if COINCIDENT < d < spacing:
+        coef = gain * (spacing - d) / d
+        for a in range(kdim):
+            out[i, a] += (pos[i, a] - pos[j, a]) * coef
+
+
+@njit(cache=True)
+def repulsion(pos, kdim, spacing, gain, out, cells, heads, nxt):
+    """out[i, :kdim] = sum_{j != i, d_ij < L} K_a (L - d_ij)/d_ij (p_i - p_j); out zeroed first."""
+    m = pos.shape[0]
+    out[:, :] = 0.0
+    if m <= DENSE_LIMIT:
+        for i in range(m):
+            for j in range(m):
+                if j != i:
+                    _pair_force(pos, i, j, kdim, spacing, gain, out)
+        return
+    build_grid(pos, kdim, spacing, cells, heads, nxt)
+    mask = heads.shape[0] - 1
+    r2 = 1 if kdim == 3 else 0
+    for i in range(m):
+        for d0 in range(-1, 2):
+            for d1 in range(-1, 2):
+                for d2 in range(-r2, r2 + 1):
+                    c0, c1, c2 = cells[i, 0] + d0, cells[i, 1] + d1, cells[i, 2] + d2
+                    j = heads[_bucket(c0, c1, c2, mask)]
+                    while j >= 0:
+                        if j != i and cells[j, 0] == c0 and cells[j, 1] == c1 and cells[j, 2] == c2:
+                            _pair_force(pos, i, j, kdim, spacing, gain, out)
+                        j = nxt[j]
+
+
+@njit(cache=True)
+def repulsion_per_receiver(pos, peers, spacing, gain, kdim, out):
+    """As :func:`repulsion` with what each receiver knows: peers (M, P, 3), NaN = unknown.
+
+    When P == M the diagonal (the receiver itself) is skipped.
+    """
+    m, p = peers.shape[0], peers.shape[1]
+    out[:, :] = 0.0
+    for i in range(m):
+        for j in range(p):
+            if p == m and j == i:
+                continue
+            d2 = 0.0
+            for a in range(kdim):
+                e = pos[i, a] - peers[i, j, a]
+                d2 += e * e
+            d = math.sqrt(d2)
+            if math.isfinite(d) and COINCIDENT < d < spacing:
+                coef = gain * (spacing - d) / d
+                for a in range(kdim):
+                    out[i, a] += (pos[i, a] - peers[i, j, a]) * coef
+
+
+@njit(cache=True)
+def _dist3(pos, i, j):
+    d2 = 0.0
+    for a in range(3):
+        e = pos[i, a] - pos[j, a]
+        d2 += e * e
+    return math.sqrt(d2)
+
+
+@njit(cache=True)
+def min_distance(pos, kdim, h0, cells, heads, nxt):
+    """Smallest 3D distance between two rows of ``pos`` (M, 3); inf for M < 2.
+
+    The grid bins the first ``kdim`` coordinates (a 3D distance is at least
+    the planar one, so planar cells still hold every pair closer than h).
+    """
+    m = pos.shape[0]
+    best = math.inf
+    if m < 2:
+        return best
+    if m <= DENSE_LIMIT:
+        for i in range(m):
+            for j in range(i + 1, m):
+                best = min(best, _dist3(pos, i, j))
+        return best
+    mask = heads.shape[0] - 1
+    r2 = 1 if kdim == 3 else 0
+    h = h0
+    while True:
+        build_grid(pos, kdim, h, cells, heads, nxt)
+        best = math.inf
+        for i in range(m):
+            for d0 in range(-1, 2):
+                for d1 in range(-1, 2):
+                    for d2 in range(-r2, r2 + 1):
+                        c0, c1, c2 = cells[i, 0] + d0, cells[i, 1] + d1, cells[i, 2] + d2
+                        j = heads[_bucket(c0, c1, c2, mask)]
+                        while j >= 0:
+                            if j > i and cells[j, 0] == c0 and cells[j, 1] == c1 and cells[j, 2] == c2:
+                                best = min(best, _dist3(pos, i, j))
+                            j = nxt[j]
+        if best < h:
+            return best
+        h *= 2.0
+
+
+class Grid:
+    """Preallocated buffers of the hash grid for up to ``m`` points."""
+
+    def __init__(self, m: int) -> None:
+        self.cells = np.zeros((max(m, 1), 3), dtype=np.int64)
+        self.heads = np.full(table_size(m), -1, dtype=np.int64)
+        self.nxt = np.full(max(m, 1), -1, dtype=np.int64)

@@ -1,0 +1,137 @@
+"""The compiled simulation path (sim/compiled.py and its kernels) against the NumPy reference."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+from numpy.testing import assert_allclose
+from strategies import fast
+
+from skyflock.formation.potentials import repulsive_force
+from skyflock.metrics.geometry import min_pairwise_distance
+from skyflock.scenarios import load
+from skyflock.sim.engine import simulate
+from skyflock.sim.kernel import HAVE_NUMBA
+from skyflock.sim.neighbours import (
+    DENSE_LIMIT,
+    Grid,
+    min_distance,
+    repulsion,
+    repulsion_per_receiver,
+    table_size,
+)
+
+pytestmark = pytest.mark.skipif(not HAVE_NUMBA, reason="the compiled path needs Numba")
+
+CASES = {
+    "paper-fig3": ["duration=3"],
+    "3d-relative-line-uncertain": [
+        "formation.plane='3d'", "followers=6", "formation.damping_mode='relative'",
+        "leader.trajectory='line'", "uncertainty.inertia=1.0", "duration=3",
+    ],
+    "silent-leader-land-baseline-10Hz": [
+        "faults.leader_silent=[0.5, 1.2]", "failsafe.action='land'",
+        "control.rate_controller='baseline'", "uncertainty.torque=[0.05, 0.03, 0.01]",
+        "duration=2.5", "output.record_rate=10",
+    ],
+    "large-3d-neighbour-search": [
+        "followers=100", "formation.plane='3d'", "formation.radius=6", "initial.layout='random'",
+        "initial.radius=16", "duration=2",
+    ],
+}
+
+
+def _assert_same_run(a, b) -> None:
+    assert a.exit_status == b.exit_status == "completed"
+    assert a.states.shape == b.states.shape
+    assert_allclose(a.times, b.times, rtol=0, atol=1e-12)
+    assert_allclose(a.states, b.states, rtol=0, atol=1e-9)
+    assert np.array_equal(a.modes, b.modes)
+    for name in ("reference", "radius_error", "prediction_error", "attitude_error", "separation"):
+        assert_allclose(getattr(a, name), getattr(b, name), rtol=0, atol=1e-9, err_msg=name)
+    assert_allclose(a.lyapunov, b.lyapunov, rtol=1e-7, atol=1e-9)
+    assert a.min_separation_run == pytest.approx(b.min_separation_run, abs=1e-9)
+    assert a.prediction_error_max == pytest.approx(b.prediction_error_max, abs=1e-9)
+    assert a.sigma_max == pytest.approx(b.sigma_max, rel=1e-7)
+    assert a.sigma_rate_max == pytest.approx(b.sigma_rate_max, rel=1e-7)
+    assert a.comm.get("failsafe_time", 0.0) == pytest.approx(b.comm.get("failsafe_time", 0.0))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("over", CASES.values(), ids=CASES.keys())
+def test_compiled_run_matches_numpy_reference(over: list[str]) -> None:
+    """Every recorded state and diagnostic of the compiled run equals the reference's to 1e-9."""
+    s = load("paper-fig3", over)
+    a, b = simulate(s, fast=True), simulate(s, fast=False)
+    _assert_same_run(a, b)
+    if s.followers > DENSE_LIMIT:  # the grid, not the all-pairs loop, found the repulsion
+        assert a.min_separation_run < s.formation.spacing
+    if s.faults.leader_silent:
+        assert {2, 3} & set(np.unique(a.modes).tolist())
+
+
+@pytest.mark.slow
+def test_compiled_run_matches_reference_through_dds() -> None:
+    """Through in-process DDS (a view handed in every tick) both paths fly the same run."""
+    s = load("paper-fig3", ["transport='dds'", "duration=1", "dds.qos='qos2'"])
+    a, b = simulate(s, fast=True), simulate(s, fast=False)
+    _assert_same_run(a, b)
+    assert a.comm["received"] == b.comm["received"] > 0
+
+
+def _cloud(n: int, k: int, seed: int, box: float) -> np.ndarray:
+    pos = np.zeros((n, 3))
+    pos[:, :k] = np.random.default_rng(seed).uniform(-box, box, size=(n, k))
+    return pos
+
+
+@fast(40)
+@given(st.integers(2, 260), st.sampled_from([2, 3]), st.integers(0, 10_000),
+       st.floats(0.5, 30.0))
+def test_grid_repulsion_equals_reference(n: int, k: int, seed: int, box: float) -> None:
+    """Hash-grid (and all-pairs) repulsion = the k-d tree / dense NumPy sums, plane and 3D."""
+    pos = _cloud(n, k, seed, box)
+    g = Grid(n)
+    out = np.empty_like(pos)
+    repulsion(pos, k, 2.0, 15.0, out, g.cells, g.heads, g.nxt)
+    ref = np.zeros_like(pos)
+    ref[:, :k] = repulsive_force(pos[:, :k], 2.0, 15.0, pos[:, :k].copy())
+    assert_allclose(out, ref, rtol=1e-12, atol=1e-12)
+
+
+@fast(40)
+@given(st.integers(2, 260), st.sampled_from([2, 3]), st.integers(0, 10_000),
+       st.floats(0.5, 300.0), st.floats(1e-3, 50.0))
+def test_grid_min_distance_is_exact(n: int, k: int, seed: int, box: float, h0: float) -> None:
+    """The grid's closest pair equals the k-d tree's from any starting cell size."""
+    pos = _cloud(n, k, seed, box)
+    if k == 2:
+        pos[:, 2] = np.random.default_rng(seed + 1).uniform(-1.0, 1.0, size=n)  # 3D distance
+    g = Grid(n)
+    assert min_distance(pos, k, h0, g.cells, g.heads, g.nxt) == pytest.approx(
+        min_pairwise_distance(pos), rel=1e-15)
+
+
+def test_repulsion_per_receiver_skips_unknown_and_self() -> None:
+    """Per-receiver peers (NaN = not heard) give the NumPy reference's sums."""
+    rng = np.random.default_rng(4)
+    pos = rng.uniform(-0.5, 0.5, size=(6, 3))  # all within L = 2 m of each other
+    peers = np.broadcast_to(pos, (6, 6, 3)).copy() + rng.normal(scale=0.01, size=(6, 6, 3))
+    peers[1, 3] = np.nan
+    peers[4, 0] = np.nan
+    out = np.empty_like(pos)
+    repulsion_per_receiver(pos, peers, 2.0, 15.0, 3, out)
+    assert_allclose(out, repulsive_force(pos, 2.0, 15.0, peers), rtol=1e-12, atol=1e-12)
+    assert np.all(out != 0.0)
+
+
+def test_grid_tables_are_powers_of_two() -> None:
+    """The hash table has at least 2 buckets per point and a power-of-two size."""
+    for m in (0, 1, 7, 8, 1000, 10_001):
+        size = table_size(m)
+        assert size >= 2 * m and size & (size - 1) == 0
+    assert math.log2(table_size(10_001)) == 15
