@@ -17,12 +17,15 @@ from xml.sax.saxutils import escape
 def cyclone_xml(
     tag: str | None = None, interface: str = "lo", peers: tuple[str, ...] | None = None,
     max_participants: int = 120, multicast: bool | None = None, extra_internal: str = "",
+    security: str = "",
 ) -> str:
     """A <CycloneDDS> document for ``Domain(domain_id, xml)``.
 
     On ``lo`` (the default): multicast off, the only peer 127.0.0.1. On any
     other interface, an explicit multi-host choice, discovery uses multicast
-    on that interface unless ``peers`` are given.
+    on that interface unless ``peers`` are given. ``security`` is a
+    ``<Security>`` section (``skyflock.security.cyclone.security_xml``): DDS
+    Security for every participant of the domain.
     """
     local = interface == "lo"
     if peers is None:
@@ -39,7 +42,7 @@ def cyclone_xml(
         "<Discovery><ParticipantIndex>auto</ParticipantIndex>"
         f"<MaxAutoParticipantIndex>{int(max_participants)}</MaxAutoParticipantIndex>"
         f"{'<Peers>' + peer_xml + '</Peers>' if peer_xml else ''}{tag_xml}</Discovery>"
-        f"{internal}</Domain></CycloneDDS>"
+        f"{internal}{security}</Domain></CycloneDDS>"
     )
 
 

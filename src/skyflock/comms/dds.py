@@ -24,12 +24,13 @@ from collections import Counter
 from dataclasses import dataclass, field
 
 import numpy as np
-from cyclonedds.core import Policy, Qos
+from cyclonedds.core import DDSException, Policy, Qos
 from cyclonedds.domain import Domain, DomainParticipant
 from cyclonedds.pub import DataWriter
 from cyclonedds.sub import DataReader
 from cyclonedds.topic import Topic
 
+from .compat import instance_handle, requested_incompatible_qos, subscription_matched
 from .config import cyclone_xml, new_tag
 from .dds_errors import TransportError
 from .contracts import SwarmSnapshot, SwarmView
@@ -90,6 +91,7 @@ class DdsSettings:
     xml: str | None = None  # a complete Cyclone configuration instead of the default
     leader_silent: tuple[float, ...] = ()  # [start, end) sim seconds: the leader does not write
     xmit_loss: float = 0.0  # fraction of packets Cyclone drops on send (test option)
+    security: str = ""  # a <Security> section: DDS Security for every participant (one identity)
 
 
 class DdsTransport:
@@ -107,14 +109,42 @@ class DdsTransport:
         self.settings = settings
         self.tag = new_tag()
         xml = settings.xml or cyclone_xml(self.tag, settings.interface,
-                                          max_participants=max(120, vehicles + 20))
+                                          max_participants=max(120, vehicles + 20),
+                                          security=settings.security)
         try:
             self.domain = Domain(settings.domain_id, xml)
         except Exception as exc:  # the C layer reports a bad config as a generic error
             raise TransportError(f"dds: cannot create domain {settings.domain_id}: {exc}") from None
+        self.parts: list = []
+        try:
+            self._create(config)
+        except DDSException as exc:  # e.g. what DDS Security's plugins or permissions refuse
+            self.close()
+            raise TransportError(f"dds: cannot set up the vehicles' DDS entities: {exc}") from None
+        self.seq = [0] * vehicles
+        self.sent = [0] * vehicles
+        self.validators = [SampleValidator(vehicles, own_id=i, limits=settings.limits)
+                           for i in range(vehicles)]
+        for v in self.validators:  # only our own writers may speak for our vehicles
+            for i, w in enumerate(self.writers):
+                v.pin(i, instance_handle(w))
+        self.links: dict[tuple[int, int], LinkStats] = {
+            (i, j): LinkStats() for j in range(1, vehicles) for i in range(vehicles) if i != j
+        }
+        nf = vehicles - 1
+        self.known = np.full((vehicles, vehicles, 9), np.nan)  # receiver, sender, pos/vel/acc
+        self.known_stamp = np.full((vehicles, vehicles), -math.inf)
+        self.events: Counter = Counter()
+        self.config_received = [None] * nf
+        self._wait_for_discovery()
+
+    def _create(self, config: FormationConfig) -> None:
+        """Participants (one per vehicle), topics, writers and readers; the leader's config."""
+        vehicles, settings = self.n, self.settings
         qos = settings.profile.to_qos()
         cqos = CONFIG_QOS.to_qos()
-        self.parts = [DomainParticipant(settings.domain_id) for _ in range(vehicles)]
+        for _ in range(vehicles):
+            self.parts.append(DomainParticipant(settings.domain_id))
         self.topics = [Topic(p, VEHICLE_STATE_TOPIC, VehicleState, qos=qos) for p in self.parts]
         self.writers = [DataWriter(p, t, qos=qos) for p, t in zip(self.parts, self.topics, strict=True)]
         rqos = Qos(*qos, Policy.IgnoreLocal.Participant)  # a vehicle does not hear itself
@@ -127,35 +157,18 @@ class DdsTransport:
                               for i in range(1, vehicles)]
         self.config_readers = [DataReader(self.parts[i], t, qos=cqos)
                                for i, t in zip(range(1, vehicles), self.config_topics, strict=True)]
-        self.seq = [0] * vehicles
-        self.sent = [0] * vehicles
-        self.validators = [SampleValidator(vehicles, own_id=i, limits=settings.limits)
-                           for i in range(vehicles)]
-        for v in self.validators:  # only our own writers may speak for our vehicles
-            for i, w in enumerate(self.writers):
-                v.pin(i, w.get_instance_handle())
-        self.links: dict[tuple[int, int], LinkStats] = {
-            (i, j): LinkStats() for j in range(1, vehicles) for i in range(vehicles) if i != j
-        }
-        nf = vehicles - 1
-        self.known = np.full((vehicles, vehicles, 9), np.nan)  # receiver, sender, pos/vel/acc
-        self.known_stamp = np.full((vehicles, vehicles), -math.inf)
-        self.events: Counter = Counter()
-        self.config_received = [None] * nf
-        self._wait_for_discovery()
 
     def _wait_for_discovery(self) -> None:
         end = time.perf_counter() + self.settings.discovery_timeout
         while time.perf_counter() < end:
-            if all(r.get_subscription_matched_status().current_count >= self.n - 1
-                   for r in self.readers[1:]):
+            if all(subscription_matched(r) >= self.n - 1 for r in self.readers[1:]):
                 break
             for j, r in enumerate(self.readers[1:], start=1):
-                st = r.get_requested_incompatible_qos_status()
-                if st.total_count:
+                total, policy = requested_incompatible_qos(r)
+                if total:
                     raise TransportError(
                         f"dds: vehicle {j}'s reader and a writer have incompatible QoS "
-                        f"(policy id {st.last_policy_id}); check the [qos] section"
+                        f"(policy id {policy}); check the [qos] section"
                     )
             time.sleep(0.002)
         else:

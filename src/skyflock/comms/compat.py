@@ -1,0 +1,82 @@
+"""What differs between the cyclonedds Python bindings skyflock runs on.
+
+The PyPI wheel (11.x, no DDS Security) and the 0.10.x binding built from source
+against a Cyclone DDS 0.10 library with security (``make secure-setup``) share
+the API skyflock uses, except:
+
+* 0.10 has no ``get_*_status()`` methods on readers and writers: the same
+  C calls (``dds_get_publication_matched_status`` and friends) are made here
+  through the binding's own library handle and status structures;
+* 0.10.5's ``Entity.get_instance_handle()`` fails (``int()`` of a ctypes
+  value): the handle is read through the same C call;
+* only a library built with DDS Security exports the ``DDS_Security_*``
+  helpers, which is how :func:`has_security` tells.
+
+Every function takes the binding's own entities and returns plain numbers.
+"""
+
+from __future__ import annotations
+
+import ctypes as ct
+from functools import cache
+from typing import Any
+
+from cyclonedds.internal import dds_c_t, load_cyclonedds
+
+_U64 = 1 << 64
+
+
+@cache
+def _lib() -> ct.CDLL:
+    return load_cyclonedds()
+
+
+def _status(entity: Any, name: str) -> Any:
+    """The named status of a reader or writer: the method if the binding has it, else the C call."""
+    method = getattr(entity, f"get_{name}_status", None)
+    if method is not None:
+        return method()
+    st = getattr(dds_c_t, f"{name}_status")()
+    _check(getattr(_lib(), f"dds_get_{name}_status")(ct.c_int32(entity._ref), ct.byref(st)),
+           f"the {name} status", entity)
+    return st
+
+
+def _check(ret: int, what: str, entity: Any) -> None:
+    if ret != 0:
+        from cyclonedds.core import DDSException
+
+        raise DDSException(ret, f"Occurred when getting {what} of {entity!r}")
+
+
+def publication_matched(writer: Any) -> int:
+    """How many readers this writer matches now."""
+    return int(_status(writer, "publication_matched").current_count)
+
+
+def subscription_matched(reader: Any) -> int:
+    """How many writers this reader matches now."""
+    return int(_status(reader, "subscription_matched").current_count)
+
+
+def requested_incompatible_qos(reader: Any) -> tuple[int, int]:
+    """(total count, last policy id) of writers this reader found incompatible."""
+    st = _status(reader, "requested_incompatible_qos")
+    return int(st.total_count), int(st.last_policy_id)
+
+
+def instance_handle(entity: Any) -> int:
+    """The entity's instance handle, unsigned, as samples' ``publication_handle`` carries it."""
+    try:
+        return entity.get_instance_handle() % _U64
+    except (TypeError, ValueError):  # 0.10.5: int() of the ctypes value
+        h = dds_c_t.instance_handle()
+        _check(_lib().dds_get_instance_handle(ct.c_int32(entity._ref), ct.byref(h)),
+               "the instance handle", entity)
+        return h.value % _U64
+
+
+@cache
+def has_security() -> bool:
+    """Is the loaded Cyclone DDS library built with DDS Security?"""
+    return hasattr(_lib(), "DDS_Security_BinaryProperty_alloc")
