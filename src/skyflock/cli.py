@@ -36,6 +36,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--interface", default=None,
                    help="DDS network interface (default lo: this machine only)")
     sub.add_parser("scenarios", help="list the built-in scenarios")
+    _add_pki_parser(sub)
     a = sub.add_parser("agent", help="fly one vehicle in real time in this process (over DDS)")
     a.add_argument("scenario")
     a.add_argument("--id", type=int, required=True, help="vehicle id: 0 = leader, 1..N followers")
@@ -65,6 +66,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     if args.command == "scenarios":
         return _scenarios()
+    if args.command == "pki":
+        return _pki(args)
     if args.command == "run":
         return _run(args)
     if args.command == "agent":
@@ -134,6 +137,8 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def _agent(args: argparse.Namespace) -> int:
+    from cyclonedds.core import DDSException
+
     from .comms.dds_errors import TransportError
     from .distributed.agent import run_agent
     from .scenarios import ScenarioError, load
@@ -143,6 +148,8 @@ def _agent(args: argparse.Namespace) -> int:
         status = run_agent(scenario, args.id, args.tag, args.start_at, args.out, args.interface)
     except (ScenarioError, TransportError, ValueError) as exc:
         return _fail(str(exc))
+    except DDSException as exc:  # e.g. DDS Security refusing a certificate or a permission
+        return _fail(f"vehicle {args.id}: dds: {exc}")
     print(f"vehicle {args.id}: {status}")
     return 0 if status == "completed" or status.startswith("stopped") else 1
 
@@ -150,11 +157,13 @@ def _agent(args: argparse.Namespace) -> int:
 def _launch(args: argparse.Namespace) -> int:
     from .distributed.launch import launch
     from .scenarios import ScenarioError, load
+    from .security import SecurityError, check_swarm
     from .sim.runner import write_outputs
 
     try:
         scenario = load(args.scenario, args.overrides)
-    except ScenarioError as exc:
+        check_swarm(scenario.dds, scenario.vehicles)  # every agent can fly secured, before any starts
+    except (ScenarioError, SecurityError) as exc:
         return _fail(str(exc))
     out = args.out or Path("out") / f"{scenario.name}-launch"
     res = launch(scenario, args.scenario, args.overrides, out, args.interface)
@@ -176,6 +185,35 @@ def _monitor(args: argparse.Namespace) -> int:
             return _fail(f"--from: cannot read {args.launch_dir / 'launch.json'} ({exc})")
         tag, domain = info["tag"], info["domain_id"]
     monitor(domain, tag, args.interface, args.duration, once=args.once)
+    return 0
+
+
+def _add_pki_parser(sub) -> None:
+    """``skyflock pki init``: the DDS Security CA, identities and signed documents."""
+    pk = sub.add_parser("pki", help="DDS Security: make a CA, vehicle identities, signed documents")
+    pki_sub = pk.add_subparsers(dest="pki_command", parser_class=_Parser, required=True,
+                                metavar="init")
+    i = pki_sub.add_parser("init", help="a new CA, identities vehicle-0 .. vehicle-(N-1) and the "
+                           "signed governance and permissions (needs the openssl command)")
+    i.add_argument("--out", type=Path, required=True, help="a new or empty folder")
+    i.add_argument("--vehicles", type=int, required=True,
+                   help="how many vehicles (leader + followers): identities vehicle-0 .. N-1")
+    i.add_argument("--read-only", default="", metavar="ID,...",
+                   help="vehicle ids allowed to subscribe only")
+    i.add_argument("--days", type=int, default=365, help="validity [days] (default 365)")
+
+
+def _pki(args: argparse.Namespace) -> int:
+    from .security.pki import PkiError, PkiParams, init_pki, parse_ids
+
+    try:
+        params = PkiParams(args.vehicles, parse_ids(args.read_only), args.days)
+        pki = init_pki(args.out, params)
+    except PkiError as exc:
+        return _fail(str(exc))
+    ro = f", read-only {','.join(map(str, params.read_only))}" if params.read_only else ""
+    print(f"PKI in {pki.root}/: CA, vehicle-0 .. vehicle-{params.vehicles - 1}{ro}, "
+          f"governance.p7s, permissions.p7s (valid {params.days} days)")
     return 0
 
 

@@ -31,6 +31,7 @@ from cyclonedds.sub import DataReader
 from cyclonedds.topic import Topic
 
 from .compat import instance_handle, requested_incompatible_qos, subscription_matched
+from .codec import encode_vehicle_state, take_vehicle_states, write_vehicle_state
 from .config import cyclone_xml, new_tag
 from .dds_errors import TransportError
 from .contracts import SwarmSnapshot, SwarmView
@@ -189,12 +190,10 @@ class DdsTransport:
             if i in silent:
                 continue
             self.seq[i] += 1
-            self.writers[i].write(VehicleState(
-                vehicle_id=i, seq=self.seq[i], stamp=t,
-                position=snapshot.position[i].tolist(), velocity=snapshot.velocity[i].tolist(),
-                acceleration=snapshot.acceleration[i].tolist(), attitude=snapshot.euler[i].tolist(),
-                rates=snapshot.rates[i].tolist(), role=0 if i == 0 else 1,
-                mode=int(snapshot.mode[i]),
+            write_vehicle_state(self.writers[i], encode_vehicle_state(
+                i, self.seq[i], t, snapshot.position[i].tolist(), snapshot.velocity[i].tolist(),
+                snapshot.acceleration[i].tolist(), snapshot.euler[i].tolist(),
+                snapshot.rates[i].tolist(), 0 if i == 0 else 1, int(snapshot.mode[i]),
             ))
             self.sent[i] += 1
         pending = set(range(1, self.n))
@@ -214,7 +213,7 @@ class DdsTransport:
         """Take everything follower j's reader holds; return how many fresh samples (stamp == now)."""
         fresh = 0
         validator = self.validators[j]
-        for s in self.readers[j].take(N=1024):
+        for s in take_vehicle_states(self.readers[j], 1024):
             if not s.sample_info.valid_data:  # dispose/unregister notices carry no state
                 continue
             if validator.check(s, now, s.sample_info.publication_handle) is not None:

@@ -27,7 +27,25 @@ Equivalent IDL, which any DDS vendor's tools accept::
         double altitude_offset;    // [m]
         string shape;              // "ring"
       };
+      @final struct SwarmState {   // topic skyflock_swarm_state: M vehicles in one sample
+        @key int32 swarm_id;       // one instance per publishing swarm (or process)
+        uint32 seq;                // +1 per sample and writer
+        double stamp;              // [s] one stamp for all M vehicles
+        sequence<int32> vehicle_id;     // M ids
+        sequence<double> position;      // 3 M [m], vehicle after vehicle (x, y, z)
+        sequence<double> velocity;      // 3 M [m/s]
+        sequence<double> acceleration;  // 3 M [m/s^2]
+        sequence<double> attitude;      // 3 M [rad]
+        sequence<double> rates;         // 3 M [rad/s]
+        sequence<int8> role;            // M
+        sequence<int8> mode;            // M
+      };
     };
+
+SwarmState batches what M VehicleState samples carry (a sequence of primitives
+is packed in one call, where a sample costs a Python round of field-by-field
+serialization): comms.codec.swarm_state builds one from whole-swarm arrays.
+
 
 The module does not use ``from __future__ import annotations``: cyclonedds
 resolves the field types from the evaluated annotations.
@@ -41,6 +59,7 @@ from cyclonedds.idl import IdlStruct
 
 VEHICLE_STATE_TOPIC = "skyflock_vehicle_state"
 FORMATION_CONFIG_TOPIC = "skyflock_formation_config"
+SWARM_STATE_TOPIC = "skyflock_swarm_state"
 
 
 @dataclass
@@ -73,3 +92,20 @@ class FormationConfig(IdlStruct, typename="skyflock::FormationConfig"):
     plane: str
     altitude_offset: t.float64
     shape: str
+
+
+@dataclass
+@annotate.final
+class SwarmState(IdlStruct, typename="skyflock::SwarmState"):
+    swarm_id: t.int32
+    annotate.key("swarm_id")
+    seq: t.uint32
+    stamp: t.float64
+    vehicle_id: t.sequence[t.int32]
+    position: t.sequence[t.float64]
+    velocity: t.sequence[t.float64]
+    acceleration: t.sequence[t.float64]
+    attitude: t.sequence[t.float64]
+    rates: t.sequence[t.float64]
+    role: t.sequence[t.int8]
+    mode: t.sequence[t.int8]

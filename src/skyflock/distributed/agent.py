@@ -37,6 +37,7 @@ from ..dynamics import EULER, POS, RATES, VEL
 from ..dynamics.rotations import wrap_angle
 from ..formation import FormationParams
 from ..scenarios.model import Scenario
+from ..security import vehicle_security
 from ..sim.modes import Mode
 from ..sim.setup import build_trajectory, initial_state
 from ..sim.stepper import FollowerGuard, InnerLoop, follower_acceleration, leader_acceleration
@@ -59,6 +60,7 @@ class Agent:
         self.ep = VehicleEndpoint(s.dds.domain_id, tag, profile, interface=interface,
                                   xml=load_xml(s.dds.config_file), xmit_loss=s.dds.xmit_loss,
                                   reader=not self.is_leader, leader=self.is_leader,
+                                  security=vehicle_security(s.dds, vid),
                                   max_participants=max(120, s.vehicles + 20))
         self.traj = build_trajectory(s.leader)
         self.state = initial_state(s, self.traj)[vid:vid + 1].copy()

@@ -55,14 +55,15 @@ class _EventListener(Listener):
 
 
 class VehicleEndpoint:
-    """The DDS side of one vehicle process."""
+    """The DDS side of one vehicle process (``security``: a <Security> section, or none)."""
 
     def __init__(self, domain_id: int, tag: str | None, profile: QosProfile, *,
                  interface: str = "lo", xml: str | None = None, reader: bool = True,
-                 leader: bool = False, max_participants: int = 120, xmit_loss: float = 0.0) -> None:
+                 leader: bool = False, max_participants: int = 120, xmit_loss: float = 0.0,
+                 security: str = "") -> None:
         self.domain = Domain(domain_id, xml or cyclone_xml(
             tag, interface, max_participants=max_participants,
-            extra_internal=loss_internal(xmit_loss)))
+            extra_internal=loss_internal(xmit_loss), security=security))
         self.participant = DomainParticipant(domain_id)
         qos = profile.to_qos()
         topic = Topic(self.participant, VEHICLE_STATE_TOPIC, VehicleState, qos=qos)

@@ -155,6 +155,7 @@ def _build(values: Mapping[str, Any]) -> Scenario:
 
 def check_consistency(s: Scenario) -> None:
     """Rules that involve more than one key."""
+    _check_security(s)
     v = s.vehicle
     if v.motor_force_max <= v.motor_force_min:
         raise ScenarioError(
@@ -216,3 +217,21 @@ def _sphere_capacity(radius: float, spacing: float) -> int:
         return 1
     half = math.asin(spacing / (2.0 * radius))
     return max(1, int(2.0 / (1.0 - math.cos(half))))
+
+
+def _check_security(s: Scenario) -> None:
+    """dds.security needs a PKI folder, a domain its access control covers, and our own XML."""
+    d = s.dds
+    if d.security == "none":
+        return
+    if not d.pki_dir:
+        raise ScenarioError("dds.pki_dir: must name the folder 'skyflock pki init' wrote when "
+                            "dds.security = 'dds-security' (got '')")
+    from ..security.documents import DOMAIN_MAX
+
+    if d.domain_id > DOMAIN_MAX:
+        raise ScenarioError(f"dds.domain_id: must be an integer in [0, {DOMAIN_MAX}] with "
+                            f"dds.security (the governance covers no other) (got {d.domain_id})")
+    if d.config_file:
+        raise ScenarioError("dds.config_file: cannot be combined with dds.security (each vehicle "
+                            "needs its own identity in the configuration skyflock builds)")

@@ -70,6 +70,8 @@ class DdsParams:
     position_bound: float = 1e4  # [m] samples beyond are rejected
     speed_bound: float = 100.0  # [m/s] samples beyond are rejected
     future_tolerance: float = 0.5  # [s] samples stamped further ahead are rejected
+    security: str = "none"  # none | dds-security (OMG DDS Security 1.1; needs 'make secure-setup')
+    pki_dir: str = ""  # with dds-security: the folder 'skyflock pki init' wrote
 
 
 @dataclass(frozen=True)

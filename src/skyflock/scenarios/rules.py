@@ -249,6 +249,8 @@ RULES: dict[str, Any] = {
     "dds.position_bound": Num(0.0, 1e7, lo_open=True),
     "dds.speed_bound": Num(0.0, 1e4, lo_open=True),
     "dds.future_tolerance": Num(0.0, 3600.0),
+    "dds.security": Choice(("none", "dds-security")),
+    "dds.pki_dir": Text(4096),
     # [qos]: the "custom" profile
     "qos.durability": Choice(("volatile", "transient_local")),
     "qos.reliability": Choice(("best_effort", "reliable")),

@@ -22,7 +22,7 @@ def make_transport(s: Scenario) -> Transport:
         tick_timeout=s.dds.tick_timeout, interface=s.dds.interface,
         limits=ValidationLimits(s.dds.position_bound, s.dds.speed_bound, s.dds.future_tolerance),
         leader_silent=s.faults.leader_silent, xml=load_xml(s.dds.config_file),
-        xmit_loss=s.dds.xmit_loss,
+        xmit_loss=s.dds.xmit_loss, security=_security(s),
     )
     f = s.formation
     config = FormationConfig(
@@ -31,3 +31,10 @@ def make_transport(s: Scenario) -> Transport:
         plane=f.plane, altitude_offset=f.altitude_offset, shape="ring",
     )
     return DdsTransport(s.vehicles, settings, config)
+
+
+def _security(s: Scenario) -> str:
+    """With dds.security: the leader's identity for the whole domain (see docs/security.md)."""
+    from ..security import vehicle_security
+
+    return vehicle_security(s.dds, 0)
