@@ -2,12 +2,13 @@
 #   make run    set up (.venv) and run the main job: the paper's formation, figures + metrics
 #   make test   set up (.venv) and run the test suite (as root: installs Fast DDS for the interop tests)
 #   make paper  every paper scenario into out/
+#   make secure-setup  (root) the DDS Security build in .venv-secure; make test-secure: its tests
 PYTHON ?= python3
 VENV   ?= .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: setup run test paper clean interop-deps
+.PHONY: setup run test paper clean interop-deps secure-setup test-secure
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -33,6 +34,19 @@ interop-deps:
 
 test: setup interop-deps
 	$(BIN)/python -m pytest
+	$(MAKE) --no-print-directory test-secure
+
+# DDS Security (docs/security.md): Debian's Cyclone DDS 0.10 with its security plugins and the
+# cyclonedds 0.10 binding built against it, in a second venv; apt-get needs root. test-secure
+# runs the security tests there, or says in one line why it skips (not root, no apt-get).
+SECURE_VENV ?= .venv-secure
+
+secure-setup:
+	sh scripts/secure-setup.sh $(PYTHON) $(SECURE_VENV)
+
+test-secure:
+	@sh scripts/secure-setup.sh $(PYTHON) $(SECURE_VENV) || { rc=$$?; [ $$rc = 3 ] && exit 0; exit $$rc; }; \
+	$(SECURE_VENV)/bin/python -m pytest tests/test_security.py
 
 paper: setup
 	for s in paper-fig3 paper-fig5 paper-fig6 paper-fig7 paper-fig8 l1-torque-disturbance; do \
