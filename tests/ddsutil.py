@@ -17,9 +17,14 @@ from skyflock.comms.config import cyclone_xml, new_tag
 _ids = itertools.count(1 + os.getpid() % 150)
 
 
+def fresh_domain_id() -> int:
+    """A domain id in [1, 230] no other test of this process uses."""
+    return next(_ids) % 230 + 1
+
+
 def isolated_domain() -> tuple[int, Domain]:
     """A fresh (domain id, Domain) bound to lo with a unique discovery tag."""
-    domain_id = next(_ids) % 230 + 1
+    domain_id = fresh_domain_id()
     return domain_id, Domain(domain_id, cyclone_xml(new_tag()))
 
 
