@@ -1,0 +1,104 @@
+"""Fast paths onto the wire for the hot types: VehicleState and the batched SwarmState.
+
+cyclonedds-python serializes a sample field by field in Python (about 28 us to
+write and 20 us to take one 144-byte ``VehicleState`` on this machine, against
+about 2 us for the C calls underneath). ``VehicleState`` is ``@final``
+(XCDR1, fixed size), so its encoding is one precompiled :class:`struct.Struct`:
+the 4-byte encapsulation header (little-endian CDR), then the fields at their
+natural alignment, padded to a multiple of 4 bytes, exactly the bytes the
+library writes (tested bit for bit, and back). :func:`write_vehicle_state` and
+:func:`take_vehicle_states` hand those bytes to and from Cyclone through the
+binding's own C entry points, the ones ``DataWriter.write`` and
+``DataReader.take`` call after (de)serializing; anything that is not that
+exact layout (another endianness, XCDR2, a malformed sample) goes through the
+library's own deserializer, so behaviour on odd input is the library's.
+
+``SwarmState`` carries M vehicles in one sample as sequences of primitives,
+which the library packs in one ``struct`` call per field: the way to move many
+vehicle states per second from one Python process (:func:`swarm_state`).
+"""
+
+from __future__ import annotations
+
+import struct
+from collections.abc import Sequence
+
+import numpy as np
+from cyclonedds.core import DDSException, InstanceState, SampleState, ViewState
+from cyclonedds.internal import InvalidSample
+
+from .messages import SwarmState, VehicleState
+
+try:  # the C entry points of cyclonedds-python (PyPI 11.x and 0.10.x alike)
+    from cyclonedds._clayer import ddspy_take, ddspy_write
+except ImportError:  # pragma: no cover - then the library path below is used
+    ddspy_take = ddspy_write = None
+
+XCDR1_LE = b"\x00\x01\x00\x00"  # encapsulation: CDR (XCDR1), little endian, no options
+VEHICLE_STATE = struct.Struct("<4siId15dbb2x")  # header + fields + padding to 4: 144 bytes
+_BODY = VEHICLE_STATE.size - 2  # the library's bytes before padding (142)
+ANY = SampleState.Any | ViewState.Any | InstanceState.Any
+
+
+def encode_vehicle_state(
+    vehicle_id: int, seq: int, stamp: float, position: Sequence[float],
+    velocity: Sequence[float], acceleration: Sequence[float], attitude: Sequence[float],
+    rates: Sequence[float], role: int, mode: int,
+) -> bytes:
+    """The serialized sample, as ``VehicleState(...).serialize()`` padded to 4 bytes."""
+    return VEHICLE_STATE.pack(XCDR1_LE, vehicle_id, seq, stamp, *position, *velocity,
+                              *acceleration, *attitude, *rates, role, mode)
+
+
+def decode_vehicle_state(data: bytes) -> VehicleState:
+    """A ``VehicleState`` from its bytes (the library's deserializer unless XCDR1 LE)."""
+    if data[:2] != XCDR1_LE[:2] or len(data) not in (_BODY, VEHICLE_STATE.size):
+        return VehicleState.deserialize(data)
+    f = VEHICLE_STATE.unpack(data.ljust(VEHICLE_STATE.size, b"\0"))
+    return VehicleState(
+        vehicle_id=f[1], seq=f[2], stamp=f[3], position=list(f[4:7]), velocity=list(f[7:10]),
+        acceleration=list(f[10:13]), attitude=list(f[13:16]), rates=list(f[16:19]),
+        role=f[19], mode=f[20],
+    )
+
+
+def write_vehicle_state(writer, data: bytes) -> None:
+    """Write encoded bytes on a ``VehicleState`` writer; raises DDSException like ``write``."""
+    if ddspy_write is None or getattr(writer, "_use_version_2", False):
+        writer.write(decode_vehicle_state(data))
+        return
+    ret = ddspy_write(writer._ref, data)
+    if ret < 0:
+        raise DDSException(ret, f"Occurred while writing sample in {writer!r}")
+
+
+def take_vehicle_states(reader, n: int = 1024) -> list:
+    """``reader.take(N=n)`` for a ``VehicleState`` reader, decoded by :func:`decode_vehicle_state`."""
+    if ddspy_take is None:
+        return reader.take(N=n)
+    ret = ddspy_take(reader._ref, ANY, n)
+    if isinstance(ret, int):
+        raise DDSException(ret, f"Occurred while taking data in {reader!r}")
+    out = []
+    for data, info in ret:
+        if info.valid_data:
+            s = decode_vehicle_state(data)
+            s.sample_info = info
+            out.append(s)
+        else:
+            out.append(InvalidSample(VehicleState.deserialize_key(data), info))
+    return out
+
+
+def swarm_state(
+    swarm_id: int, seq: int, stamp: float, ids: np.ndarray, state: np.ndarray,
+    acceleration: np.ndarray, role: np.ndarray, mode: np.ndarray,
+) -> SwarmState:
+    """One SwarmState sample from whole-swarm arrays: ``state`` (M, 12) as in dynamics.quadrotor."""
+    return SwarmState(
+        swarm_id=swarm_id, seq=seq, stamp=stamp, vehicle_id=np.asarray(ids, np.int32).tolist(),
+        position=state[:, 0:3].ravel().tolist(), velocity=state[:, 3:6].ravel().tolist(),
+        acceleration=np.asarray(acceleration, float).ravel().tolist(),
+        attitude=state[:, 6:9].ravel().tolist(), rates=state[:, 9:12].ravel().tolist(),
+        role=np.asarray(role, np.int8).tolist(), mode=np.asarray(mode, np.int8).tolist(),
+    )
