@@ -45,6 +45,10 @@ def build_parser() -> argparse.ArgumentParser:
     a.add_argument("--start-at", type=float, default=None, help="common start, UNIX time [s]")
     a.add_argument("--out", type=Path, default=Path("out/agents"))
     a.add_argument("--interface", default="lo", help="network interface (default lo: this machine only)")
+    a.add_argument("--peers", default=None, metavar="ADDR,...",
+                   help="unicast discovery peers (default on lo: 127.0.0.1; elsewhere multicast)")
+    a.add_argument("--join", action="store_true",
+                   help="a restart: join the running swarm at the current tick")
     la = sub.add_parser("launch", help="run the leader and every follower as separate processes")
     la.add_argument("scenario")
     la.add_argument("--out", type=Path, default=None)
@@ -59,6 +63,9 @@ def build_parser() -> argparse.ArgumentParser:
     m.add_argument("--interface", default="lo")
     m.add_argument("--duration", type=float, default=float("inf"), help="stop after this many s")
     m.add_argument("--once", action="store_true", help="print one table once vehicles are seen")
+    from .experiments.cli import add_parsers as add_experiment_parsers
+
+    add_experiment_parsers(sub, _Parser)
     return p
 
 
@@ -76,6 +83,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         return _launch(args)
     if args.command == "monitor":
         return _monitor(args)
+    if args.command == "experiment":
+        from .experiments.cli import main as experiment
+
+        code, err = experiment(args)
+        return _fail(err) if err else code
     build_parser().print_help()
     return EXIT_USAGE
 
@@ -145,7 +157,9 @@ def _agent(args: argparse.Namespace) -> int:
 
     try:
         scenario = load(args.scenario, args.overrides)
-        status = run_agent(scenario, args.id, args.tag, args.start_at, args.out, args.interface)
+        peers = None if args.peers is None else tuple(p for p in args.peers.split(",") if p)
+        status = run_agent(scenario, args.id, args.tag, args.start_at, args.out, args.interface,
+                           peers, args.join)
     except (ScenarioError, TransportError, ValueError) as exc:
         return _fail(str(exc))
     except DDSException as exc:  # e.g. DDS Security refusing a certificate or a permission

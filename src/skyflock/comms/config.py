@@ -39,7 +39,9 @@ def cyclone_xml(
         '<CycloneDDS><Domain id="any"><General><Interfaces>'
         f'<NetworkInterface name="{escape(interface)}"/></Interfaces>'
         f"<AllowMulticast>{'true' if multicast else 'false'}</AllowMulticast></General>"
-        "<Discovery><ParticipantIndex>auto</ParticipantIndex>"
+        # SPDP every second (Cyclone's default: 30 s): a participant whose first
+        # announcements were lost, or that restarted, is found again within a second
+        "<Discovery><ParticipantIndex>auto</ParticipantIndex><SPDPInterval>1s</SPDPInterval>"
         f"<MaxAutoParticipantIndex>{int(max_participants)}</MaxAutoParticipantIndex>"
         f"{'<Peers>' + peer_xml + '</Peers>' if peer_xml else ''}{tag_xml}</Discovery>"
         f"{internal}{security}</Domain></CycloneDDS>"

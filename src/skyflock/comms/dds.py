@@ -30,6 +30,7 @@ from cyclonedds.pub import DataWriter
 from cyclonedds.sub import DataReader
 from cyclonedds.topic import Topic
 
+from .ages import AgeHistogram
 from .compat import instance_handle, requested_incompatible_qos, subscription_matched
 from .codec import encode_vehicle_state, take_vehicle_states, write_vehicle_state
 from .config import cyclone_xml, new_tag
@@ -54,7 +55,7 @@ class LinkStats:
     received: int = 0
     lost: int = 0  # from gaps in the sequence numbers
     deadline_misses: int = 0  # gaps between received stamps longer than the deadline
-    ages: list[float] = field(default_factory=list)
+    ages: AgeHistogram = field(default_factory=AgeHistogram)  # bounded, however long the run
     last_seq: int | None = None
     last_stamp: float | None = None
 
@@ -68,15 +69,14 @@ class LinkStats:
         self.last_seq, self.last_stamp = seq, stamp
         self.received += 1
         if keep_age:
-            self.ages.append(now - stamp)
+            self.ages.add(now - stamp)
 
     def summary(self) -> dict:
-        a = np.asarray(self.ages) if self.ages else np.zeros(1)
+        a = self.ages
         return {
             "received": self.received, "lost": self.lost, "deadline_misses": self.deadline_misses,
-            "sample_age_p50": float(np.percentile(a, 50)),
-            "sample_age_p99": float(np.percentile(a, 99)),
-            "sample_age_max": float(a.max()),
+            "sample_age_p50": a.percentile(50), "sample_age_p99": a.percentile(99),
+            "sample_age_max": a.max if a.count else 0.0,
         }
 
 
@@ -239,14 +239,15 @@ class DdsTransport:
 
     def statistics(self) -> dict:
         links = {f"{i}->{j}": s.summary() for (i, j), s in self.links.items()}
-        ages = [a for s in self.links.values() for a in s.ages]
+        ages = AgeHistogram()
+        for link in self.links.values():
+            ages.merge(link.ages)
         rejected: Counter = Counter()
         for v in self.validators:
             rejected.update(v.rejected)
         total_recv = sum(s.received for s in self.links.values())
         expected = sum(self.sent[i] for i in range(self.n)) * (self.n - 1) - sum(
             self.sent[j] for j in range(1, self.n))  # every follower hears every other vehicle
-        a = np.asarray(ages) if ages else np.zeros(1)
         return {
             "transport": "dds",
             "qos": self.settings.profile_name,
@@ -256,8 +257,8 @@ class DdsTransport:
             "lost": sum(s.lost for s in self.links.values()),
             "delivered_fraction": total_recv / expected if expected else 1.0,
             "deadline_misses": sum(s.deadline_misses for s in self.links.values()),
-            "sample_age_p50": float(np.percentile(a, 50)),
-            "sample_age_p99": float(np.percentile(a, 99)),
+            "sample_age_p50": ages.percentile(50),
+            "sample_age_p99": ages.percentile(99),
             "rejected": dict(rejected),
             "formation_config_received": sum(c is not None for c in self.config_received),
             "links": links,

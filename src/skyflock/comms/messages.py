@@ -27,6 +27,20 @@ Equivalent IDL, which any DDS vendor's tools accept::
         double altitude_offset;    // [m]
         string shape;              // "ring"
       };
+      @final struct LeaderState {  // topic skyflock_leader_state, EXCLUSIVE ownership
+        @key int32 swarm_id;       // one instance per swarm: the leader and backups compete for it
+        int32 vehicle_id;          // who flies the leader role in this sample
+        int32 strength;            // the writer's ownership strength (leader highest)
+        uint32 seq;                // then the VehicleState fields
+        double stamp;
+        double position[3];
+        double velocity[3];
+        double acceleration[3];
+        double attitude[3];
+        double rates[3];
+        int8 role;                 // 0: leading, 1: standing by (a backup still following)
+        int8 mode;
+      };
       @final struct SwarmState {   // topic skyflock_swarm_state: M vehicles in one sample
         @key int32 swarm_id;       // one instance per publishing swarm (or process)
         uint32 seq;                // +1 per sample and writer
@@ -46,7 +60,6 @@ SwarmState batches what M VehicleState samples carry (a sequence of primitives
 is packed in one call, where a sample costs a Python round of field-by-field
 serialization): comms.codec.swarm_state builds one from whole-swarm arrays.
 
-
 The module does not use ``from __future__ import annotations``: cyclonedds
 resolves the field types from the evaluated annotations.
 """
@@ -59,6 +72,7 @@ from cyclonedds.idl import IdlStruct
 
 VEHICLE_STATE_TOPIC = "skyflock_vehicle_state"
 FORMATION_CONFIG_TOPIC = "skyflock_formation_config"
+LEADER_STATE_TOPIC = "skyflock_leader_state"
 SWARM_STATE_TOPIC = "skyflock_swarm_state"
 
 
@@ -92,6 +106,24 @@ class FormationConfig(IdlStruct, typename="skyflock::FormationConfig"):
     plane: str
     altitude_offset: t.float64
     shape: str
+
+
+@dataclass
+@annotate.final
+class LeaderState(IdlStruct, typename="skyflock::LeaderState"):
+    swarm_id: t.int32
+    annotate.key("swarm_id")
+    vehicle_id: t.int32
+    strength: t.int32
+    seq: t.uint32
+    stamp: t.float64
+    position: t.array[t.float64, 3]
+    velocity: t.array[t.float64, 3]
+    acceleration: t.array[t.float64, 3]
+    attitude: t.array[t.float64, 3]
+    rates: t.array[t.float64, 3]
+    role: t.int8
+    mode: t.int8
 
 
 @dataclass

@@ -23,14 +23,13 @@ from collections import Counter
 from pathlib import Path
 
 import numpy as np
-
 from cyclonedds.core import DDSException
 
 from ..comms.config import load_xml
 from ..comms.contracts import SwarmView
 from ..comms.dds import LinkStats
-from ..comms.qos import PROFILES
 from ..comms.messages import FormationConfig, VehicleState
+from ..comms.qos import PROFILES
 from ..comms.validate import SampleValidator, ValidationLimits
 from ..control import lyapunov_value
 from ..dynamics import EULER, POS, RATES, VEL
@@ -41,7 +40,9 @@ from ..security import vehicle_security
 from ..sim.modes import Mode
 from ..sim.setup import build_trajectory, initial_state
 from ..sim.stepper import FollowerGuard, InnerLoop, follower_acceleration, leader_acceleration
+from ..trajectories.paths import Shifted
 from .endpoint import VehicleEndpoint
+from .failover import LeaderLink, leader_topic
 
 CHECKPOINT = 2.0  # [s] wall time between record flushes
 CONFIG_WAIT = 10.0  # [s] a follower waits this long for the leader's FormationConfig
@@ -49,7 +50,8 @@ CONFIG_WAIT = 10.0  # [s] a follower waits this long for the leader's FormationC
 
 class Agent:
     def __init__(self, s: Scenario, vid: int, tag: str | None, start_at: float, out: Path,
-                 interface: str = "lo") -> None:
+                 interface: str = "lo", peers: tuple[str, ...] | None = None,
+                 join: bool = False) -> None:
         if not 0 <= vid <= s.followers:
             raise ValueError(f"--id: must be an integer in [0, {s.followers}] (got {vid})")
         self.s, self.vid, self.out = s, vid, out
@@ -57,11 +59,14 @@ class Agent:
         self.start_at = start_at
         profile = s.qos if s.dds.qos == "custom" else PROFILES[s.dds.qos]
         self.profile = profile
+        # gaps are counted against the QoS deadline, or (Table 2: infinite) the failsafe timeout
+        self.link_deadline = profile.deadline if math.isfinite(profile.deadline) else s.failsafe.timeout
         self.ep = VehicleEndpoint(s.dds.domain_id, tag, profile, interface=interface,
                                   xml=load_xml(s.dds.config_file), xmit_loss=s.dds.xmit_loss,
                                   reader=not self.is_leader, leader=self.is_leader,
+                                  peers=peers, leader_topic=leader_topic(s, vid),
                                   security=vehicle_security(s.dds, vid),
-                                  max_participants=max(120, s.vehicles + 20))
+                                  max_participants=max(120, s.vehicles + 20) if peers is None else 2)
         self.traj = build_trajectory(s.leader)
         self.state = initial_state(s, self.traj)[vid:vid + 1].copy()
         self.inner = InnerLoop(s, self.state)
@@ -69,7 +74,12 @@ class Agent:
         self.guard = FollowerGuard(1)
         self.mode = Mode.TRACK if self.is_leader else Mode.FORMATION
         lim = ValidationLimits(s.dds.position_bound, s.dds.speed_bound, s.dds.future_tolerance)
-        self.validator = SampleValidator(s.vehicles, own_id=vid, limits=lim)
+        self.validator = SampleValidator(s.vehicles, own_id=vid, limits=lim,
+                                         leaders=frozenset({0, *s.failover.backups}))
+        self.leader_link = (LeaderLink(s, vid, self.ep, lim, start_at)
+                            if s.failover.backups else None)
+        self.leading = self.is_leader
+        self.base_traj = self.traj
         self.known = np.full((s.vehicles, 9), np.nan)
         self.known_stamp = np.full(s.vehicles, -math.inf)
         self.links = {i: LinkStats() for i in range(s.vehicles) if i != vid}
@@ -82,6 +92,11 @@ class Agent:
         self.pe_max = self.sigma_max = self.sigma_rate_max = 0.0
         self.stop = False
         self.a_des = np.zeros((1, 3))
+        self.record_name = f"vehicle-{vid}"
+        self.join = join
+        self.tick_wall = 0.0
+        self.leader_age = math.nan  # [s] age of the leader data used at the last tick
+        self.leader_id = 0  # the vehicle whose state is the formation's centre
 
     # -- the loop --------------------------------------------------------------------------
     def run(self) -> str:
@@ -102,13 +117,16 @@ class Agent:
         sub = int(round(s.physics.rate / s.control.outer_rate))
         n_ticks = int(math.floor(s.duration * s.control.outer_rate + 1e-9)) + 1
         rec_every = max(1, int(round(s.control.outer_rate / s.output.record_rate)))
-        self._alloc(n_ticks // rec_every + 1)
-        self._sleep_until(self.start_at)
+        # a restarted process joins at the current tick (a late first start catches up)
+        k0 = max(0, math.ceil((time.time() - self.start_at) / tick)) if self.join else 0
+        if k0:
+            self.record_name = f"vehicle-{self.vid}-from{k0}"
+        self._alloc((n_ticks - k0) // rec_every + 1)
+        self._sleep_until(self.start_at + k0 * tick)
         status = "completed"
         last_flush = time.monotonic()
         cpu0 = time.process_time()
-        k = 0
-        for k in range(n_ticks):
+        for k in range(k0, n_ticks):
             if self.stop:
                 status = f"stopped at t={k * tick:.2f} s"
                 break
@@ -117,8 +135,11 @@ class Agent:
             if now > due + tick:
                 self.late_ticks += 1
             t = k * tick
+            self.tick_wall = now
             self._publish(now)
             view = self._receive(now)
+            if self.leader_link is not None:
+                self._take_role(t, self.leader_link.should_lead(now, self.leading))
             self._command(t, view, tick)
             before = self.state
             self.state, info = self.inner.run(self.state, sub)
@@ -147,11 +168,13 @@ class Agent:
             time.sleep(min(dt, 0.05))
 
     def _publish(self, now: float) -> None:
-        self.seq += 1
         st = self.state[0]
         sample = VehicleState(
-            self.vid, self.seq, now, st[POS].tolist(), st[VEL].tolist(), self.a_des[0].tolist(),
-            st[EULER].tolist(), st[RATES].tolist(), 0 if self.is_leader else 1, int(self.mode))
+            self.vid, self.seq + 1, now, st[POS].tolist(), st[VEL].tolist(), self.a_des[0].tolist(),
+            st[EULER].tolist(), st[RATES].tolist(), 0 if self.leading else 1, int(self.mode))
+        if self.leader_link is not None and not self.leader_link.publish(
+                now, self.state, self.a_des, self.leading, int(self.mode)):
+            self.write_timeouts += 1
         try:
             self.ep.writer.write(sample)
         except DDSException as exc:
@@ -161,6 +184,7 @@ class Agent:
                 raise
             self.write_timeouts += 1
             return
+        self.seq += 1  # sequence numbers count samples DDS accepted: a gap is a loss
         self.sent += 1
 
     def _receive(self, now: float) -> SwarmView | None:
@@ -178,23 +202,45 @@ class Agent:
             if self.validator.check(smp, now, smp.sample_info.publication_handle) is not None:
                 continue
             # a foreign leader's backlog from before the common start is not an age
-            self.links[smp.vehicle_id].record(smp.seq, smp.stamp, now, self.profile.deadline,
+            self.links[smp.vehicle_id].record(smp.seq, smp.stamp, now, self.link_deadline,
                                               keep_age=smp.stamp >= self.start_at)
             if smp.stamp >= self.known_stamp[smp.vehicle_id]:
                 self.known[smp.vehicle_id] = (*smp.position, *smp.velocity, *smp.acceleration)
                 self.known_stamp[smp.vehicle_id] = smp.stamp
         peers = self.known[1:, 0:3].copy()
-        peers[self.vid - 1] = np.nan  # not itself
-        age = now - self.known_stamp[0]
+        if self.vid:
+            peers[self.vid - 1] = np.nan  # not itself
+        leader, stamp = self.known[0], self.known_stamp[0]
+        if self.leader_link is not None:  # the centre: whoever owns the leader topic
+            ll = self.leader_link
+            ll.receive(now, keep_age=self.start_at)
+            leader, stamp = ll.known, ll.stamp
+            if ll.leader_id >= 1:
+                peers[ll.leader_id - 1] = np.nan  # the centre is not a peer to keep away from
+            self.leader_id = ll.leader_id
+        age = now - stamp
+        self.leader_age = float(age)
         return SwarmView(
-            leader_position=self.known[None, 0, 0:3], leader_velocity=self.known[None, 0, 3:6],
-            leader_acceleration=self.known[None, 0, 6:9], leader_age=np.array([age]),
+            leader_position=leader[None, 0:3], leader_velocity=leader[None, 3:6],
+            leader_acceleration=leader[None, 6:9], leader_age=np.array([age]),
             leader_fresh=np.array([age < 1.0 / self.s.control.outer_rate]),
             peer_position=peers[None],
         )
 
+    def _take_role(self, t: float, lead: bool) -> None:
+        """A backup becomes the leader (from where it is) or hands the role back."""
+        if lead and not self.leading:
+            p, _, _ = self.base_traj.sample(t)
+            self.traj = Shifted(self.base_traj, self.state[0, POS] - p)
+            self.mode = Mode.TRACK
+        elif self.leading and not lead:
+            self.traj = self.base_traj
+            self.guard = FollowerGuard(1)
+            self.mode = Mode.FORMATION
+        self.leading = lead
+
     def _command(self, t: float, view: SwarmView | None, tick: float) -> None:
-        if self.is_leader:
+        if self.leading:
             self.ref = self.traj.sample(t)
             self.a_des = leader_acceleration(self.s, self.state, self.ref)
         else:
@@ -209,6 +255,8 @@ class Agent:
             "times": np.zeros(n), "states": np.zeros((n, 12)), "modes": np.zeros(n, np.int8),
             "reference": np.full((n, 3), np.nan), "prediction_error": np.zeros(n),
             "attitude_error": np.zeros(n), "lyapunov": np.zeros(n),
+            "leader_age": np.full(n, np.nan), "wall": np.zeros(n),
+            "leader_id": np.full(n, -1, np.int32),
         }
 
     def _record(self, t: float, state: np.ndarray, info) -> None:
@@ -218,7 +266,10 @@ class Agent:
         self.rec["times"][i] = t
         self.rec["states"][i] = state[0]
         self.rec["modes"][i] = int(self.mode)
-        if self.is_leader:
+        self.rec["wall"][i] = self.tick_wall
+        self.rec["leader_age"][i] = self.leader_age
+        self.rec["leader_id"][i] = self.vid if self.leading else self.leader_id
+        if self.leading:
             self.rec["reference"][i] = self.ref[0]
         self.rec["prediction_error"][i] = float(np.max(np.abs(info.first_x_tilde)))
         self.rec["attitude_error"][i] = float(np.linalg.norm(
@@ -231,7 +282,7 @@ class Agent:
 
     def _flush(self, status: str) -> None:
         self.out.mkdir(parents=True, exist_ok=True)
-        base = self.out / f"vehicle-{self.vid}"
+        base = self.out / self.record_name
         tmp = base.with_suffix(".tmp.npz")
         np.savez(tmp, **{k: v[: self.r] for k, v in self.rec.items()})
         tmp.replace(base.with_suffix(".npz"))
@@ -244,7 +295,12 @@ class Agent:
             "failsafe_time": self.guard.failsafe_time,
             "formation_config_received": self.config is not None or self.is_leader,
             "links": {f"{i}->{self.vid}": ls.summary() for i, ls in self.links.items()},
-            "ages": {str(i): ls.ages for i, ls in self.links.items()},
+            "leader_links": ({f"{i}->{self.vid}": ls.summary()
+                              for i, ls in self.leader_link.links.items()}
+                             if self.leader_link else {}),
+            "takeovers": self.leader_link.takeovers if self.leader_link else [],
+            "handbacks": self.leader_link.handbacks if self.leader_link else [],
+            "ages": {str(i): ls.ages.to_json() for i, ls in self.links.items()},
         }
         jtmp = base.with_suffix(".tmp.json")
         jtmp.write_text(json.dumps(stats))
@@ -263,9 +319,16 @@ def _instance_state(smp) -> str:
 
 
 def run_agent(s: Scenario, vid: int, tag: str | None, start_at: float | None, out: Path,
-              interface: str = "lo") -> str:
-    """Fly vehicle ``vid`` until the scenario's duration or SIGTERM/SIGINT."""
-    agent = Agent(s, vid, tag, start_at if start_at is not None else time.time() + 1.0, out, interface)
+              interface: str = "lo", peers: tuple[str, ...] | None = None,
+              join: bool = False) -> str:
+    """Fly vehicle ``vid`` until the scenario's duration or SIGTERM/SIGINT.
+
+    ``peers``: unicast discovery addresses (one participant per host there).
+    ``join``: a restart after the common start: start from the scenario's initial
+    state at the current tick, recording into ``vehicle-K-fromT``.
+    """
+    agent = Agent(s, vid, tag, start_at if start_at is not None else time.time() + 1.0, out,
+                  interface, peers, join)
 
     def _stop(signum, frame) -> None:
         agent.stop = True

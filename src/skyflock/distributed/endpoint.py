@@ -3,6 +3,7 @@ and a listener that only enqueues events (no DDS calls on DDS threads)."""
 
 from __future__ import annotations
 
+import dataclasses
 import queue
 import time
 from dataclasses import dataclass
@@ -15,8 +16,15 @@ from cyclonedds.topic import Topic
 
 from ..comms.config import cyclone_xml, loss_internal
 from ..comms.dds import close
+from ..comms.messages import (
+    FORMATION_CONFIG_TOPIC,
+    LEADER_STATE_TOPIC,
+    VEHICLE_STATE_TOPIC,
+    FormationConfig,
+    LeaderState,
+    VehicleState,
+)
 from ..comms.qos import CONFIG_QOS, QosProfile
-from ..comms.messages import FORMATION_CONFIG_TOPIC, VEHICLE_STATE_TOPIC, FormationConfig, VehicleState
 
 
 @dataclass(frozen=True)
@@ -28,6 +36,22 @@ class LinkEvent:
     total: int = 0
     alive: int = 0
     not_alive: int = 0
+
+
+@dataclass(frozen=True)
+class LeaderTopic:
+    """The leader-state topic of a swarm with backup leaders (EXCLUSIVE ownership).
+
+    Every reader gets the samples of the strongest writer whose liveliness
+    holds; when it dies (no assertion within ``lease``), the next one's.
+    """
+
+    lease: float  # [s] liveliness lease of the writers
+    strength: int | None = None  # this process's writer strength; None: read only
+
+    def qos(self, profile: QosProfile) -> Qos:
+        p = dataclasses.replace(profile, liveliness="automatic", lease=self.lease)
+        return Qos(*p.to_qos(), Policy.Ownership.Exclusive)
 
 
 class _EventListener(Listener):
@@ -60,9 +84,10 @@ class VehicleEndpoint:
     def __init__(self, domain_id: int, tag: str | None, profile: QosProfile, *,
                  interface: str = "lo", xml: str | None = None, reader: bool = True,
                  leader: bool = False, max_participants: int = 120, xmit_loss: float = 0.0,
+                 peers: tuple[str, ...] | None = None, leader_topic: LeaderTopic | None = None,
                  security: str = "") -> None:
         self.domain = Domain(domain_id, xml or cyclone_xml(
-            tag, interface, max_participants=max_participants,
+            tag, interface, peers=peers, max_participants=max_participants,
             extra_internal=loss_internal(xmit_loss), security=security))
         self.participant = DomainParticipant(domain_id)
         qos = profile.to_qos()
@@ -78,6 +103,16 @@ class VehicleEndpoint:
         ctopic = Topic(self.participant, FORMATION_CONFIG_TOPIC, FormationConfig, qos=cqos)
         self.config_writer = DataWriter(self.participant, ctopic, qos=cqos) if leader else None
         self.config_reader = None if leader else DataReader(self.participant, ctopic, qos=cqos)
+        self.leader_writer = self.leader_reader = None
+        if leader_topic is not None:
+            lq = leader_topic.qos(profile)
+            ltopic = Topic(self.participant, LEADER_STATE_TOPIC, LeaderState, qos=lq)
+            if leader_topic.strength is not None:
+                self.leader_writer = DataWriter(self.participant, ltopic, qos=Qos(
+                    *lq, Policy.OwnershipStrength(leader_topic.strength)))
+            if not leader:
+                self.leader_reader = DataReader(self.participant, ltopic,
+                                                qos=Qos(*lq, Policy.IgnoreLocal.Participant))
 
     def drain_events(self) -> list[LinkEvent]:
         out = []

@@ -16,68 +16,124 @@ import signal
 import subprocess
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from ..comms.ages import AgeHistogram
 from ..comms.config import new_tag
 from ..control import analyse
-from ..metrics.geometry import min_pairwise_distance, radius_errors
+from ..experiments.netlab import NetLab
+from ..metrics.geometry import radius_errors
 from ..scenarios.model import Scenario
 from ..sim.result import Result
+from .records import load_records, min_separation
 
 STARTUP = 4.0  # [s] from launch to the common start: imports, DDS discovery
 GRACE = 15.0  # [s] agents get this long to finish after their duration or a SIGTERM
 
 
+@dataclass(frozen=True)
+class Action:
+    """Something done to one agent process during a launch, at a sim time."""
+
+    at: float  # [s] sim time (wall time since the common start)
+    vid: int
+    kind: str  # "kill" (SIGKILL: no goodbye, no flush) | "start" (a new process, same id)
+
+
 def agent_command(source: str, overrides: Sequence[str], vid: int, tag: str, start_at: float,
-                  out: Path, interface: str) -> list[str]:
+                  out: Path, interface: str, peers: Sequence[str] | None = None,
+                  join: bool = False) -> list[str]:
     cmd = [sys.executable, "-m", "skyflock", "agent", source, "--id", str(vid), "--tag", tag,
            "--start-at", f"{start_at:.6f}", "--out", str(out), "--interface", interface]
+    if peers is not None:
+        cmd += ["--peers", ",".join(peers)]
+    if join:
+        cmd.append("--join")
     for o in overrides:
         cmd += ["--set", o]
     return cmd
 
 
 def launch(s: Scenario, source: str, overrides: Sequence[str], out: Path,
-           interface: str = "lo") -> Result:
-    """Run the swarm as separate processes and return the merged result."""
+           interface: str = "lo", lab: NetLab | None = None,
+           actions: Sequence[Action] = (),
+           watch: Callable[[Mapping[int, subprocess.Popen]], None] | None = None) -> Result:
+    """Run the swarm as separate processes and return the merged result.
+
+    With ``lab``, vehicle k runs on lab host k (its own network namespace,
+    interface and address; the other hosts are its discovery peers).
+    ``actions`` kill or (re)start agents at given sim times; their wall
+    times are returned in ``comm["actions"]``. ``watch`` is called with the live
+    processes about every 20 ms while the swarm flies (e.g. to sample their CPU and RSS).
+    """
     agents_dir = out / "agents"
     agents_dir.mkdir(parents=True, exist_ok=True)
+    for old in agents_dir.glob("vehicle-*"):  # records of an earlier launch into this folder
+        old.unlink()
+    if lab is not None and len(lab.hosts) < s.vehicles:
+        raise ValueError(f"lab: {len(lab.hosts)} hosts for {s.vehicles} vehicles")
     tag = new_tag()
     start_at = time.time() + STARTUP + 0.1 * s.vehicles
     (out / "launch.json").write_text(json.dumps(
         {"tag": tag, "domain_id": s.dds.domain_id, "start_at": start_at, "vehicles": s.vehicles,
-         "interface": interface}))
-    procs: list[subprocess.Popen] = []
+         "interface": interface, "netns": [h.netns for h in lab.hosts] if lab else None}))
+    procs: dict[int, subprocess.Popen] = {}
+    history: list[subprocess.Popen] = []
     logs = []
-    for vid in range(s.vehicles):
-        log = open(agents_dir / f"vehicle-{vid}.log", "w")  # noqa: SIM115 (closed below)
+
+    def start(vid: int, join: bool = False) -> None:
+        log = open(agents_dir / f"vehicle-{vid}.log", "a")  # noqa: SIM115 (closed below)
         logs.append(log)
-        procs.append(subprocess.Popen(
-            agent_command(source, overrides, vid, tag, start_at, agents_dir, interface),
-            stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL))
+        if lab is None:
+            cmd = agent_command(source, overrides, vid, tag, start_at, agents_dir, interface,
+                                join=join)
+        else:
+            h = lab.hosts[vid]
+            cmd = [*h.prefix(), *agent_command(source, overrides, vid, tag, start_at, agents_dir,
+                                                h.interface, lab.peers(vid), join)]
+        procs[vid] = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT,
+                                      stdin=subprocess.DEVNULL)
+        history.append(procs[vid])
+
+    for vid in range(s.vehicles):
+        start(vid)
     interrupted = []
 
     def _forward(signum, frame) -> None:
         interrupted.append(signum)
-        for p in procs:
+        for p in procs.values():
             if p.poll() is None:
                 p.send_signal(signal.SIGTERM)
 
     old = {sig: signal.signal(sig, _forward) for sig in (signal.SIGINT, signal.SIGTERM)}
     t_wall = time.perf_counter()
+    pending = sorted(actions, key=lambda a: a.at)
+    done: list[dict] = []
     try:
         deadline = start_at + s.duration + GRACE
-        for p in procs:
-            while p.poll() is None:
-                if time.time() > deadline + (GRACE if interrupted else 0.0):
-                    p.kill()
-                try:
-                    p.wait(timeout=0.2)
-                except subprocess.TimeoutExpired:
-                    pass
+        while pending or any(p.poll() is None for p in procs.values()):
+            now = time.time()
+            while pending and not interrupted and now >= start_at + pending[0].at:
+                a = pending.pop(0)
+                if a.kind == "kill":
+                    procs[a.vid].kill()
+                else:
+                    start(a.vid, join=True)
+                done.append({"at": a.at, "vid": a.vid, "kind": a.kind, "wall": time.time()})
+            if watch is not None:
+                watch(procs)
+            if now > deadline + (GRACE if interrupted else 0.0):
+                pending.clear()
+                for p in procs.values():
+                    if p.poll() is None:
+                        p.kill()
+            time.sleep(0.02)
+        for p in history:
+            p.wait()
     finally:
         for sig, h in old.items():
             signal.signal(sig, h)
@@ -86,48 +142,25 @@ def launch(s: Scenario, source: str, overrides: Sequence[str], out: Path,
     res = merge(s, agents_dir, time.perf_counter() - t_wall)
     if interrupted:
         res.exit_status = f"interrupted at t={res.times[-1] if len(res.times) else 0:.2f} s"
-    codes = {vid: p.returncode for vid, p in enumerate(procs)}
-    res.comm["agent_exit_codes"] = codes
+    res.comm["agent_exit_codes"] = {vid: p.returncode for vid, p in procs.items()}
+    res.comm["actions"] = done
+    res.comm["start_at"] = start_at
     return res
 
 
 def merge(s: Scenario, agents_dir: Path, wall: float) -> Result:
-    """Align the agents' records by tick and build one Result (missing data: NaN)."""
-    n, nf = s.vehicles, s.followers
-    recs = {}
-    stats = {}
-    for vid in range(n):
-        f = agents_dir / f"vehicle-{vid}.npz"
-        if f.exists():
-            with np.load(f) as z:
-                recs[vid] = {k: z[k] for k in z.files}
-        j = agents_dir / f"vehicle-{vid}.json"
-        if j.exists():
-            stats[vid] = json.loads(j.read_text())
-    r = max((len(v["times"]) for v in recs.values()), default=0)
-    times = np.arange(r) / (s.control.outer_rate / max(1, round(s.control.outer_rate / s.output.record_rate)))
-    states = np.full((r, n, 12), np.nan)
-    modes = np.full((r, n), -1, np.int8)
-    pe = np.full((r, n), np.nan)
-    lyap = np.full((r, n), np.nan)
-    att = np.full((r, n), np.nan)
-    ref = np.full((r, 3), np.nan)
-    for vid, rec in recs.items():
-        m = len(rec["times"])
-        states[:m, vid] = rec["states"]
-        modes[:m, vid] = rec["modes"]
-        pe[:m, vid] = rec["prediction_error"]
-        lyap[:m, vid] = rec["lyapunov"]
-        att[:m, vid] = rec["attitude_error"]
-        if vid == 0:
-            ref[:m] = rec["reference"]
-    complete = np.all(np.isfinite(states[:, :, 0]), axis=1)
+    """The agents' records as one Result, every process life placed at its ticks
+    (missing data: NaN), cut after the last tick that every vehicle recorded."""
+    nf = s.followers
+    rec = load_records(s, agents_dir)
+    stats = rec.stats
+    complete = np.all(np.isfinite(rec.states[:, :, 0]), axis=1)
     last = int(np.flatnonzero(complete)[-1]) + 1 if np.any(complete) else 0
-    sl = slice(0, last)  # keep the ticks every vehicle recorded
-    rad = np.array([radius_errors(x, s.formation) for x in states[sl]]).reshape(last, nf)
-    sep = np.array([min_pairwise_distance(x[1:, 0:3]) if nf > 1 else math.inf for x in states[sl]])
+    sl = slice(0, last)
+    rad = np.array([radius_errors(x, s.formation) for x in rec.states[sl]]).reshape(last, nf)
+    sep = np.array([min_separation(x[1:, 0:3]) for x in rec.states[sl]])
     statuses = {vid: st.get("status", "?") for vid, st in stats.items()}
-    missing = [vid for vid in range(n) if vid not in recs]
+    missing = [vid for vid in range(s.vehicles) if vid not in rec.lives]
     if missing:
         exit_status = f"incomplete: no record from vehicle(s) {missing}"
     elif all(v == "completed" for v in statuses.values()):
@@ -138,8 +171,9 @@ def merge(s: Scenario, agents_dir: Path, wall: float) -> Result:
     q = s.vehicle
     analysis = analyse(s.l1, q, q.inertia, q.inertia * (1.0 + s.uncertainty.inertia))
     return Result(
-        scenario=s, times=times[sl], states=states[sl], reference=ref[sl], modes=modes[sl],
-        radius_error=rad, prediction_error=pe[sl], lyapunov=lyap[sl], attitude_error=att[sl],
+        scenario=s, times=rec.times[sl], states=rec.states[sl], reference=rec.reference[sl],
+        modes=rec.modes[sl], radius_error=rad, prediction_error=rec.prediction_error[sl],
+        lyapunov=rec.lyapunov[sl], attitude_error=rec.attitude_error[sl],
         separation=sep, min_separation_run=float(np.min(sep)) if len(sep) else math.inf,
         prediction_error_max=max((st.get("prediction_error_max", 0.0) for st in stats.values()),
                                  default=0.0),
@@ -152,7 +186,8 @@ def merge(s: Scenario, agents_dir: Path, wall: float) -> Result:
 
 
 def _merge_stats(s: Scenario, stats: dict) -> dict:
-    links, ages, rejected, events = {}, [], {}, {}
+    links, rejected, events = {}, {}, {}
+    ages = AgeHistogram()
     sent = received = lost = late = timeouts = 0
     cpu = {}
     fs = 0.0
@@ -171,13 +206,13 @@ def _merge_stats(s: Scenario, stats: dict) -> dict:
             received += ls["received"]
             lost += ls["lost"]
         for a in st["ages"].values():
-            ages.extend(a)
-    a = np.asarray(ages) if ages else np.zeros(1)
+            ages.merge(AgeHistogram.from_json(a))
     return {
         "transport": "dds", "mode": "distributed", "qos": s.dds.qos, "sent": sent,
         "received": received, "lost": lost,
         "delivered_fraction": received / (received + lost) if received + lost else None,
-        "sample_age_p50": float(np.percentile(a, 50)), "sample_age_p99": float(np.percentile(a, 99)),
+        "sample_age_p50": ages.percentile(50), "sample_age_p99": ages.percentile(99),
+        "deadline_misses": sum(ls.get("deadline_misses", 0) for ls in links.values()),
         "rejected": rejected, "dds_events": events, "late_ticks": late, "write_timeouts": timeouts, "cpu_time": cpu,
         "failsafe_time": fs, "links": links,
     }

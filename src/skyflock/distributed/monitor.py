@@ -19,8 +19,13 @@ from cyclonedds.topic import Topic
 
 from ..comms.config import cyclone_xml
 from ..comms.dds import close
+from ..comms.messages import (
+    FORMATION_CONFIG_TOPIC,
+    VEHICLE_STATE_TOPIC,
+    FormationConfig,
+    VehicleState,
+)
 from ..comms.qos import CONFIG_QOS
-from ..comms.messages import FORMATION_CONFIG_TOPIC, VEHICLE_STATE_TOPIC, FormationConfig, VehicleState
 
 MODES = {0: "track", 1: "formation", 2: "hold", 3: "land"}
 

@@ -206,6 +206,11 @@ def check_consistency(s: Scenario) -> None:
                 f"{i.jitter:g} m need radius >= {need_r:.4g} m to start 1.2 L apart "
                 f"(got {i.radius:g})"
             )
+    bad = [b for b in s.failover.backups if b > s.followers]
+    if bad:
+        raise ScenarioError(
+            f"failover.backups: ids must be followers, integers in [1, {s.followers}] (got {bad[0]})"
+        )
     ld = s.leader
     if ld.trajectory == "waypoints" and len(ld.waypoints) < 2:
         raise ScenarioError("leader.waypoints: needs at least 2 [t, x, y, z] rows for 'waypoints'")

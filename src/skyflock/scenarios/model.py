@@ -87,6 +87,14 @@ class FaultParams:
 
 
 @dataclass(frozen=True)
+class FailoverParams:
+    """Backup leaders (distributed runs): followers that can take the leader's role."""
+
+    backups: tuple[int, ...] = ()  # follower ids, strongest first; () = no failover
+    lease: float = 0.25  # [s] liveliness lease of the leader-state writers: death -> switch
+
+
+@dataclass(frozen=True)
 class OutputParams:
     record_rate: float = 100.0  # time-series sampling rate [Hz]
 
@@ -114,6 +122,7 @@ class Scenario:
     qos: QosProfile = field(default_factory=QosProfile)
     failsafe: FailsafeParams = field(default_factory=FailsafeParams)
     faults: FaultParams = field(default_factory=FaultParams)
+    failover: FailoverParams = field(default_factory=FailoverParams)
     output: OutputParams = field(default_factory=OutputParams)
 
     @property

@@ -147,6 +147,25 @@ class Window:
 
 
 @dataclass(frozen=True)
+class Ids:
+    """A list of distinct vehicle ids (integers in [lo, hi])."""
+
+    lo: int = 1
+    hi: int = 100_000
+
+    def describe(self) -> str:
+        return f"a list of distinct integers in [{self.lo}, {self.hi}]"
+
+    def check(self, key: str, v: Any) -> tuple[int, ...]:
+        ok = isinstance(v, (list, tuple)) and all(
+            not isinstance(x, bool) and isinstance(x, int) and self.lo <= x <= self.hi for x in v
+        ) and len(set(v)) == len(v)
+        if not ok:
+            raise ScenarioError(f"{key}: must be {self.describe()} (got {v!r:.80})")
+        return tuple(v)
+
+
+@dataclass(frozen=True)
 class Names:
     options: tuple[str, ...]
 
@@ -267,6 +286,9 @@ RULES: dict[str, Any] = {
     "failsafe.land_speed": Num(0.0, 10.0, lo_open=True),
     # [faults]
     "faults.leader_silent": Window(),
+    # [failover]
+    "failover.backups": Ids(),
+    "failover.lease": Num(0.0, 60.0, lo_open=True),
     # [output]
     "output.record_rate": Num(0.1, 100_000.0),
 }

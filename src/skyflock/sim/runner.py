@@ -41,7 +41,7 @@ def write_outputs(res: Result, out: Path, plots: bool = True) -> dict:
 
     out.mkdir(parents=True, exist_ok=True)
     metrics = summarize(res)
-    (out / "metrics.json").write_text(json.dumps(_clean(metrics), indent=2) + "\n")
+    (out / "metrics.json").write_text(json.dumps(json_ready(metrics), indent=2) + "\n")
     write_csv(res, out / "timeseries.csv")
     if plots:
         from ..plots.figures import write_all
@@ -50,14 +50,14 @@ def write_outputs(res: Result, out: Path, plots: bool = True) -> dict:
     return metrics
 
 
-def _clean(v):
+def json_ready(v):
     """JSON has no inf/nan: write them as null."""
     if isinstance(v, dict):
-        return {k: _clean(x) for k, x in v.items()}
+        return {k: json_ready(x) for k, x in v.items()}
     if isinstance(v, (list, tuple)):
-        return [_clean(x) for x in v]
+        return [json_ready(x) for x in v]
     if isinstance(v, float) and not math.isfinite(v):
         return None
     if hasattr(v, "item"):
-        return _clean(v.item())
+        return json_ready(v.item())
     return v

@@ -134,3 +134,16 @@ class Waypoints:
         if tc != t:
             return pos, np.zeros(3), np.zeros(3)
         return pos, self._spline(tc, 1), self._spline(tc, 2)
+
+
+@dataclass(frozen=True)
+class Shifted:
+    """Another trajectory moved by a constant offset: a backup leader flies the leader's
+    path from where it took over."""
+
+    base: Trajectory
+    offset: Array  # (3,) [m]
+
+    def sample(self, t: float) -> Sample:
+        p, v, a = self.base.sample(t)
+        return p + self.offset, v, a

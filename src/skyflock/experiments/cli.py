@@ -1,0 +1,85 @@
+"""``skyflock experiment loss | failover``: argument parsing and the one-line errors."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+
+def _numbers(text: str, field: str, lo: float, hi: float) -> tuple[float, ...]:
+    try:
+        vals = tuple(float(v) for v in text.split(",") if v.strip())
+    except ValueError:
+        raise ValueError(f"{field}: a comma-separated list of numbers in [{lo:g}, {hi:g}] "
+                         f"(got {text!r})") from None
+    if not vals or any(not lo <= v <= hi for v in vals):
+        raise ValueError(f"{field}: every value must be in [{lo:g}, {hi:g}] (got {text!r})")
+    return vals
+
+
+def add_parsers(sub, parser_class: type[argparse.ArgumentParser]) -> None:
+    e = sub.add_parser("experiment", help="fault experiments: loss sweep, leader failover")
+    esub = e.add_subparsers(dest="experiment", parser_class=parser_class)
+    lo = esub.add_parser("loss", help="every QoS x packet loss x seed, one launch each")
+    lo.add_argument("scenario")
+    lo.add_argument("--loss", default="0,10,20,30,40", help="packet loss in %% (default 0,10,20,30,40)")
+    lo.add_argument("--qos", default="qos1,qos2", help="profiles (default qos1,qos2)")
+    lo.add_argument("--seeds", type=int, default=1, help="runs per combination, seeds 1..N")
+    lo.add_argument("--injector", default="auto", help="auto | nftables (root) | cyclone")
+    lo.add_argument("--out", type=Path, default=None, help="default out/NAME-loss")
+    lo.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
+    fo = esub.add_parser("failover", help="SIGKILL the leader mid-run; time the backup's takeover")
+    fo.add_argument("scenario")
+    fo.add_argument("--kill-at", type=float, default=None, help="sim time of the SIGKILL [s]")
+    fo.add_argument("--out", type=Path, default=None, help="default out/NAME-failover")
+    fo.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
+
+
+def main(args: argparse.Namespace) -> tuple[int, str | None]:
+    """(exit code, error message or None)."""
+    from ..scenarios import ScenarioError, load
+
+    try:
+        s = load(args.scenario, args.overrides)
+    except ScenarioError as exc:
+        return 2, str(exc)
+    if args.experiment == "loss":
+        return _loss(args, s)
+    if args.experiment == "failover":
+        return _failover(args, s)
+    return 2, "experiment: choose one of loss, failover"
+
+
+def _loss(args: argparse.Namespace, s) -> tuple[int, str | None]:
+    from .loss import Sweep, run_sweep
+
+    try:
+        losses = _numbers(args.loss, "--loss", 0.0, 100.0)
+        qos = tuple(q.strip() for q in args.qos.split(",") if q.strip())
+        if not qos or any(q not in ("qos1", "qos2", "custom") for q in qos):
+            raise ValueError(f"--qos: a comma-separated list of qos1, qos2, custom (got {args.qos!r})")
+        if not 1 <= args.seeds <= 100:
+            raise ValueError(f"--seeds: must be an integer in [1, 100] (got {args.seeds})")
+        sw = Sweep(args.scenario, tuple(args.overrides), losses, qos, args.seeds, args.injector)
+        out = args.out or Path("out") / f"{s.name}-loss"
+        rows = run_sweep(sw, out)
+    except ValueError as exc:
+        return 2, str(exc)
+    print((out / "loss.md").read_text(), end="")
+    print(f"outputs in {out}/ (loss.csv, loss.md, loss.png, runs/)")
+    return (0 if rows else 1), None
+
+
+def _failover(args: argparse.Namespace, s) -> tuple[int, str | None]:
+    from .failover import run_failover
+
+    try:
+        out = args.out or Path("out") / f"{s.name}-failover"
+        report = run_failover(s, args.scenario, tuple(args.overrides), out, args.kill_at)
+    except ValueError as exc:
+        return 2, str(exc)
+    print(json.dumps({k: report[k] for k in ("detect_time", "reform_time", "min_follower_separation",
+                                              "new_leader", "reformed")}, indent=2))
+    print(f"outputs in {out}/ (failover.json, failover.png, agents/)")
+    return (0 if report["reformed"] else 1), None

@@ -1,0 +1,160 @@
+"""``skyflock experiment loss``: the swarm over lossy links, every QoS x loss x seed.
+
+Each run is a ``skyflock launch`` (one process per vehicle). Packet loss is
+injected by ``injector``:
+
+- ``nftables`` (root): every vehicle in its own network namespace on a
+  private bridge (``NetLab``), each dropping that fraction of its incoming UDP;
+  the loss actually applied is read back from nftables counters;
+- ``cyclone``: Cyclone's ``XmitLossiness`` test option in each agent (no root;
+  drops outgoing packets inside the DDS stack, all on loopback);
+- ``auto``: nftables when the lab can be built, else cyclone.
+
+One row per run (``loss.csv`` / ``loss.md``), a figure (``loss.png``), and
+every run's own outputs under ``runs/``.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..distributed.launch import launch
+from ..distributed.records import load_records, min_separation
+from ..metrics.summary import SEPARATION_FRACTION
+from ..scenarios import load
+from ..sim.modes import Mode
+from .netlab import NetLab, unavailable_reason
+
+COLUMNS = (
+    "qos", "loss", "seed", "injector", "measured_packet_loss", "delivered_fraction",
+    "sample_age_p50", "sample_age_p99", "deadline_misses", "formation_radius_error_final",
+    "min_follower_separation", "failsafe_time", "followers_lost_leader", "followers_in_failsafe",
+    "stale_formation_ticks", "write_timeouts", "converged", "exit_status",
+)
+
+
+@dataclass(frozen=True)
+class Sweep:
+    """What to run: scenario, overrides, and the grid."""
+
+    source: str
+    overrides: tuple[str, ...] = ()
+    losses: tuple[float, ...] = (0.0, 10.0, 20.0, 30.0, 40.0)  # [%]
+    qos: tuple[str, ...] = ("qos1", "qos2")
+    seeds: int = 1
+    injector: str = "auto"  # auto | nftables | cyclone
+
+
+def resolve_injector(name: str) -> str:
+    """``auto`` -> ``nftables`` where the lab can be built, else ``cyclone``."""
+    if name not in ("auto", "nftables", "cyclone"):
+        raise ValueError(f"--injector: must be one of auto, nftables, cyclone (got {name!r})")
+    reason = unavailable_reason()
+    if name == "nftables" and reason is not None:
+        raise ValueError(f"--injector nftables: {reason}")
+    if name == "auto":
+        return "cyclone" if reason is not None else "nftables"
+    return name
+
+
+def run_sweep(sw: Sweep, out: Path, log: Callable[[str], None] = print) -> list[dict]:
+    """Run every combination; write loss.csv, loss.md, loss.png; return the rows."""
+    injector = resolve_injector(sw.injector)
+    out.mkdir(parents=True, exist_ok=True)
+    rows: list[dict] = []
+    for q in sw.qos:
+        for loss in sw.losses:
+            for seed in range(1, sw.seeds + 1):
+                name = f"{q}-loss{loss:g}-seed{seed}"
+                log(f"[{len(rows) + 1}/{len(sw.qos) * len(sw.losses) * sw.seeds}] {name} ({injector})")
+                rows.append(run_one(sw, q, loss, seed, injector, out / "runs" / name))
+                write_tables(rows, out)
+    if rows:
+        from ..plots.experiments import loss_figure
+
+        loss_figure(rows, out / "loss.png")
+    return rows
+
+
+def run_one(sw: Sweep, qos: str, loss: float, seed: int, injector: str, out: Path) -> dict:
+    overrides = [*sw.overrides, f"dds.qos={qos!r}", f"seed={seed}"]
+    if injector == "cyclone":
+        overrides.append(f"dds.xmit_loss={loss / 100.0}")
+    s = load(sw.source, overrides)
+    counters = None
+    if injector == "nftables":
+        with NetLab(s.vehicles, loss / 100.0) as lab:
+            res = launch(s, sw.source, overrides, out, lab=lab)
+            counters = lab.counters()
+    else:
+        res = launch(s, sw.source, overrides, out)
+    from ..sim.runner import write_outputs
+
+    m = write_outputs(res, out, plots=False)
+    return row(s, m, load_records(s, out / "agents"), qos, loss, seed, injector, counters)
+
+
+def row(s, m: dict, rec, qos: str, loss: float, seed: int, injector: str,
+        counters: dict | None) -> dict:
+    """One line of the table from a run's metrics and its agents' records."""
+    c = m["comms"]
+    f_age = rec.leader_age[:, 1:]
+    f_mode = rec.modes[:, 1:]
+    alive = f_mode >= 0
+    fresh = alive & np.isfinite(f_age) & (f_age <= s.failsafe.timeout)
+    # a stream is lost once it was there: before a follower's first leader sample it holds
+    established = np.maximum.accumulate(fresh, axis=0)
+    stale = alive & established & ~fresh
+    flying_formation = f_mode == int(Mode.FORMATION)
+    lost_leader = np.any(stale, axis=0)
+    in_failsafe = np.any(f_mode >= int(Mode.HOLD), axis=0)
+    seps = [min_separation(rec.states[i, 1:, 0:3]) for i in range(len(rec.times))]
+    measured = (counters["udp_dropped"] / counters["udp_packets"]
+                if counters and counters["udp_packets"] else math.nan)
+    return {
+        "qos": qos, "loss": loss, "seed": seed, "injector": injector,
+        "measured_packet_loss": measured,
+        "delivered_fraction": c.get("delivered_fraction"),
+        "sample_age_p50": c["sample_age_p50"], "sample_age_p99": c["sample_age_p99"],
+        "deadline_misses": c.get("deadline_misses", 0),
+        "formation_radius_error_final": m["formation_radius_error_final"],
+        "min_follower_separation": float(min(seps)) if seps else math.inf,
+        "failsafe_time": c["failsafe_time"],
+        "followers_lost_leader": int(np.count_nonzero(lost_leader)),
+        "followers_in_failsafe": int(np.count_nonzero(in_failsafe & lost_leader)),
+        "stale_formation_ticks": int(np.count_nonzero(alive & ~fresh & flying_formation)),
+        "write_timeouts": c.get("write_timeouts", 0),
+        "converged": bool(m["converged"]), "exit_status": m["exit_status"],
+        "separation_floor": SEPARATION_FRACTION * s.formation.spacing,
+    }
+
+
+def _fmt(v) -> str:
+    if isinstance(v, bool):
+        return "yes" if v else "no"
+    if isinstance(v, float):
+        if not math.isfinite(v):
+            return "-"
+        return f"{v:.4g}"
+    return "-" if v is None else str(v)
+
+
+def write_tables(rows: Sequence[dict], out: Path) -> None:
+    with open(out / "loss.csv", "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=COLUMNS, extrasaction="ignore")
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: ("" if r[k] is None else r[k]) for k in COLUMNS})
+    shown = ("qos", "loss", "seed", "measured_packet_loss", "delivered_fraction", "sample_age_p50",
+             "sample_age_p99", "deadline_misses", "formation_radius_error_final",
+             "min_follower_separation", "failsafe_time", "followers_lost_leader",
+             "followers_in_failsafe", "stale_formation_ticks", "converged")
+    lines = ["| " + " | ".join(shown) + " |", "|" + "---|" * len(shown)]
+    lines += ["| " + " | ".join(_fmt(r[k]) for k in shown) + " |" for r in rows]
+    (out / "loss.md").write_text("\n".join(lines) + "\n")

@@ -1,0 +1,67 @@
+"""Figures of the experiments: the loss sweep and leader failover."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from .figures import _save, plt
+
+
+def loss_figure(rows: Sequence[dict], path: Path) -> Path:
+    """Delivery, sample age p99, failsafe time and separation against packet loss, per QoS."""
+    fig, axes = plt.subplots(1, 4, figsize=(15, 3.6))
+    keys = (("delivered_fraction", "delivered fraction"), ("sample_age_p99", "sample age p99 [s]"),
+            ("failsafe_time", "failsafe time [follower s]"),
+            ("min_follower_separation", "min follower separation [m]"))
+    for q in sorted({r["qos"] for r in rows}):
+        mine = sorted((r for r in rows if r["qos"] == q), key=lambda r: r["loss"])
+        losses = np.array([r["loss"] for r in mine])
+        for ax, (k, label) in zip(axes, keys):
+            v = np.array([np.nan if r[k] is None else r[k] for r in mine], dtype=float)
+            ax.plot(losses, v, "o-", label=q)
+            ax.set_xlabel("packet loss [%]")
+            ax.set_ylabel(label)
+    floor = rows[0].get("separation_floor")
+    if floor is not None:
+        axes[3].axhline(floor, color="r", ls="--", lw=1, label="0.9 L")
+    for ax in axes:
+        ax.grid(True, alpha=0.3)
+    axes[0].legend()
+    axes[3].legend()
+    return _save(fig, path)
+
+
+def failover_figure(s, rec, report: dict, path: Path) -> Path:
+    """Radius error of the remaining followers around the current leader, with the kill,
+    detection and re-formation times."""
+    fig, (ax, ax2) = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
+    new = report["new_leader"]
+    kill = report["kill_at"]
+    k = 3 if s.formation.plane == "3d" else 2
+    rest = [v for v in range(1, s.vehicles) if v != new]
+    t = rec.times
+    before = t < kill
+    centre = np.where(before[:, None], rec.states[:, 0, 0:k], rec.states[:, new, 0:k])
+    for v in rest:
+        d = np.linalg.norm(rec.states[:, v, 0:k] - centre, axis=1) - s.formation.radius
+        ax.plot(t, d, lw=1, label=f"follower {v}")
+        ax2.plot(t, rec.modes[:, v], lw=1)
+    ax2.plot(t, rec.modes[:, new], "k--", lw=1, label=f"backup {new}")
+    r = s.formation.radius
+    ax.axhspan(-0.05 * r, 0.05 * r, color="g", alpha=0.1, label="5 % of r")
+    for a in (ax, ax2):
+        a.axvline(kill, color="r", lw=1, label="SIGKILL leader" if a is ax else None)
+        if report.get("reform_time") is not None and np.isfinite(report["reform_time"]):
+            a.axvline(kill + report["reform_time"], color="g", lw=1,
+                      label="re-formed" if a is ax else None)
+        a.grid(True, alpha=0.3)
+    ax.set_ylabel("radius error around leader [m]")
+    ax.set_ylim(-r, r)
+    ax.legend(fontsize=8, ncol=3)
+    ax2.set_yticks([0, 1, 2, 3], ["track", "formation", "hold", "land"])
+    ax2.set_xlabel("time [s]")
+    ax2.legend(fontsize=8)
+    return _save(fig, path)
