@@ -8,7 +8,7 @@ VENV   ?= .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: setup run test paper clean interop-deps secure-setup test-secure
+.PHONY: setup run test paper clean interop-deps netlab-deps secure-setup test-secure
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -32,7 +32,17 @@ interop-deps:
 		apt-get install -y -qq $(INTEROP_PKGS) || exit 1; \
 	else echo "interop-deps: fastddsgen not found and not root: the Fast DDS interop tests will skip"; fi
 
-test: setup interop-deps
+# nftables and iproute2 for the private lossy hosts of tests/test_faults.py (network
+# namespaces, root only); without them those tests skip with the reason.
+netlab-deps:
+	@if command -v nft >/dev/null 2>&1 && command -v ip >/dev/null 2>&1; then :; \
+	elif [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then \
+		export DEBIAN_FRONTEND=noninteractive; \
+		apt-cache show nftables iproute2 >/dev/null 2>&1 || apt-get update -qq || exit 1; \
+		apt-get install -y -qq nftables iproute2 || exit 1; \
+	else echo "netlab-deps: nft/ip not found and not root: the network-namespace tests will skip"; fi
+
+test: setup interop-deps netlab-deps
 	$(BIN)/python -m pytest
 	$(MAKE) --no-print-directory test-secure
 
