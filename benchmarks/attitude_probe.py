@@ -13,11 +13,27 @@ from __future__ import annotations
 
 import numpy as np
 
-from skyflock.control import CascadeParams, L1Params, L1RateController, design
-from skyflock.control import position_pd, rate_reference, thrust_and_attitude
+from skyflock.control import (
+    CascadeParams,
+    L1Params,
+    L1RateController,
+    design,
+    position_pd,
+    rate_reference,
+    thrust_and_attitude,
+)
 from skyflock.control.allocation import allocate
-from skyflock.dynamics import EULER, POS, RATES, VEL, QuadrotorParams, RotorInputs
-from skyflock.dynamics import hover_state, rk4_step, saturate
+from skyflock.dynamics import (
+    EULER,
+    POS,
+    RATES,
+    VEL,
+    QuadrotorParams,
+    RotorInputs,
+    hover_state,
+    rk4_step,
+    saturate,
+)
 
 
 def probe(cascade: CascadeParams, uncertainty: float = 1.0, dt: float = 1e-3) -> tuple[float, float]:

@@ -1,0 +1,110 @@
+"""``python -m benchmarks [--quick] [--out out/bench/bench.json] [--only SECTION ...]``.
+
+Prints the table (Markdown) and writes it, with the raw numbers and the machine,
+as JSON. ``--quick`` runs every section at a reduced size (seconds, not minutes):
+the harness check of the test suite uses it; its figures are not the targets'.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+from .common import Row, Skipped, check, machine, table
+
+SECTIONS = ("sim", "rotorpy", "dds", "launch")
+
+
+def _clean(v):
+    if isinstance(v, dict):
+        return {str(k): _clean(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_clean(x) for x in v]
+    if isinstance(v, float) and not math.isfinite(v):
+        return None
+    return v
+
+
+def run(quick: bool, out: Path, only: tuple[str, ...] = SECTIONS) -> dict:
+    """Every section asked for; returns the JSON document (also written to ``out``)."""
+    from . import simbench
+
+    rows: list[Row] = []
+    skipped: list[Skipped] = []
+    raw: dict = {}
+    t0 = time.perf_counter()
+    raw["compiled_code_load_s"] = simbench.warm_up()
+    paper_vps = None
+    if "sim" in only:
+        r, x = simbench.paper_rows(quick)
+        rows += r
+        raw.update(x)
+        paper_vps = x["paper_ideal"]["vehicle_steps_per_s"]
+        for fn in (simbench.scaling_rows, simbench.memory_row):
+            r, x = fn(quick)
+            rows += r
+            raw.update(x)
+    if "rotorpy" in only:
+        from . import rotorpy_bench
+
+        why = rotorpy_bench.available()
+        if why:
+            skipped.append(Skipped("RotorPy 3.0, 1 vehicle, 1 kHz", why))
+            print(f"skipping RotorPy: {why}", file=sys.stderr)
+        else:
+            vps, x = rotorpy_bench.rotorpy_steps_per_s(0.5 if quick else 5.0)
+            raw["rotorpy"] = dict(x, vehicle_steps_per_s=vps)
+            if paper_vps is not None:
+                rows.append(Row("paper-fig3, ideal: vehicle-steps/s against RotorPy 3.0 (1 vehicle, "
+                                "1 kHz, Environment.run)", paper_vps, "vehicle-steps/s",
+                                "RotorPy 3.0 vehicle-steps/s", vps, "ratio >= 25",
+                                check(paper_vps / vps, ">=", 25.0)))
+    if "dds" in only:
+        from .ddsbench import dds_rows
+
+        r, s, x = dds_rows(quick)
+        rows += r
+        skipped += s
+        raw["dds"] = x
+    if "launch" in only:
+        from .launchbench import launch_rows
+
+        r, x = launch_rows(quick, out.parent)
+        rows += r
+        raw["launch"] = x
+    doc = {
+        "command": "python -m benchmarks" + (" --quick" if quick else ""), "quick": quick,
+        "machine": machine(), "physics_rate_hz": 1000.0, "outer_rate_hz": 100.0,
+        "benchmark_wall_s": time.perf_counter() - t0,
+        "rows": [r.to_json() for r in rows],
+        "skipped": [{"name": s.name, "reason": s.reason} for s in skipped], "raw": raw,
+    }
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(_clean(doc), indent=2) + "\n")
+    print(table(rows, skipped))
+    m = doc["machine"]
+    print(f"\n{m['cpus']} x {m['cpu_model']}, Python {m['python']}; physics 1 kHz, outer loop "
+          f"100 Hz; written to {out}")
+    return doc
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m benchmarks", description=__doc__.splitlines()[0])
+    ap.add_argument("--out", type=Path, default=Path("out/bench/bench.json"))
+    ap.add_argument("--quick", action="store_true", help="every section at a reduced size")
+    ap.add_argument("--only", nargs="+", choices=SECTIONS, default=list(SECTIONS))
+    a = ap.parse_args(argv)
+    try:
+        run(a.quick, a.out, tuple(a.only))
+    except KeyboardInterrupt:
+        print("python -m benchmarks: interrupted", file=sys.stderr)
+        return 130
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,201 @@
+"""DDS speed: VehicleState round trip between two Python processes beside ddsperf, throughput.
+
+Round trip: this process writes a 144-byte VehicleState on the ping topic,
+``benchmarks.peer pong`` (another interpreter) echoes it, this process waits on a
+WaitSet for the echo; the next ping follows at once (ddsperf's ping mode).
+ddsperf (Debian's cyclonedds-tools) runs the same in C: ``ddsperf pong waitset``
+and ``ddsperf ping size 144 waitset``, with CYCLONEDDS_URI set to the same
+loopback-only configuration; its percentiles are reported per second, the
+figure is their median. Reliable, keep-last 1 (ddsperf's ping/pong QoS).
+
+Throughput: this process writes vehicle states as fast as it can for a few
+seconds (qos2: reliable, keep all, so the writer goes at the reader's pace and
+what is counted arrived), ``benchmarks.peer sink`` counts what arrives.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import shutil
+import statistics
+import subprocess
+import sys
+import time
+
+import numpy as np
+from cyclonedds.domain import Domain, DomainParticipant
+from cyclonedds.pub import DataWriter
+from cyclonedds.topic import Topic
+
+from skyflock.comms.codec import (
+    encode_vehicle_state,
+    swarm_state,
+    take_vehicle_states,
+    write_vehicle_state,
+)
+from skyflock.comms.config import cyclone_xml, new_tag
+from skyflock.comms.messages import SwarmState, VehicleState
+from skyflock.comms.qos import PROFILES
+
+from .common import Row, Skipped, check
+from .peer import FLOOD, PING, PING_QOS, PONG, Endpoints, fields
+
+SIZE = 144  # bytes of a serialized VehicleState (header included)
+DDSPERF_LINE = re.compile(r"size (\d+) mean ([\d.]+)us min ([\d.]+)us 50% ([\d.]+)us 90% ([\d.]+)us "
+                          r"99% ([\d.]+)us max ([\d.]+)us cnt (\d+)")
+SWARM_BATCH = 1_000  # vehicles per SwarmState sample
+
+
+def _sample(seq: int = 0) -> VehicleState:
+    return VehicleState(vehicle_id=1, seq=seq, stamp=0.5, position=[1.0, 2.0, 5.0],
+                        velocity=[0.1, 0.2, 0.0], acceleration=[0.0, 0.0, 0.0],
+                        attitude=[0.01, 0.02, 0.0], rates=[0.0, 0.0, 0.0], role=1, mode=1)
+
+
+def _peer(args: list[str]) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", "benchmarks.peer", *args],
+                            stdout=subprocess.PIPE, text=True, cwd=os.path.dirname(os.path.dirname(__file__)))
+
+
+def _matched(ep: Endpoints, timeout: float = 10.0) -> None:
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        r = ep.reader.get_subscription_matched_status().current_count
+        w = ep.writer.get_publication_matched_status().current_count if ep.writer else 1
+        if r and w:
+            return
+        time.sleep(0.01)
+    raise RuntimeError("benchmark peer did not match within 10 s")
+
+
+def python_round_trip(mode: str, count: int) -> dict:
+    """p50/p99 [us] of ``count`` round trips (after 500 unmeasured ones)."""
+    tag = new_tag()
+    peer = _peer(["pong", "--tag", tag, "--mode", mode, "--seconds", str(30 + count / 1000)])
+    ep = Endpoints(tag, PONG, VehicleState, PING_QOS, write=PING)
+    try:
+        _matched(ep)
+        s = _sample()
+        rtt = []
+        for i in range(count + 500):
+            t = time.perf_counter()
+            if mode == "codec":
+                write_vehicle_state(ep.writer, encode_vehicle_state(*fields(s)))
+                while not take_vehicle_states(ep.reader, 16):
+                    ep.wait(1.0)
+            else:
+                ep.writer.write(s)
+                while not ep.reader.take(N=16):
+                    ep.wait(1.0)
+            if i >= 500:
+                rtt.append(time.perf_counter() - t)
+            s.seq += 1
+    finally:
+        ep.close()
+        peer.terminate()
+        peer.wait(10)
+    a = np.asarray(rtt) * 1e6
+    return {"p50": float(np.percentile(a, 50)), "p99": float(np.percentile(a, 99)), "count": len(a)}
+
+
+def ddsperf_round_trip(seconds: float) -> dict | str:
+    """ddsperf ping/pong over the same loopback configuration; a reason string if absent."""
+    exe = shutil.which("ddsperf")
+    if exe is None:
+        return "ddsperf not found: make bench-deps (Debian package cyclonedds-tools, as root)"
+    env = dict(os.environ, CYCLONEDDS_URI=cyclone_xml(new_tag()))
+    pong = subprocess.Popen([exe, "-D", str(seconds + 3), "pong", "waitset"], env=env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        time.sleep(0.5)
+        out = subprocess.run([exe, "-D", str(seconds), "ping", "size", str(SIZE), "waitset"],
+                             env=env, capture_output=True, text=True, timeout=seconds + 20,
+                             check=False).stdout
+    finally:
+        pong.terminate()
+        pong.wait(10)
+    lines = [m for m in DDSPERF_LINE.finditer(out) if int(m.group(1)) == SIZE][1:]  # skip warm-up
+    if not lines:
+        return f"ddsperf reported no round trips: {out.strip()[-200:]!r}"
+    return {"p50": statistics.median(float(m.group(4)) for m in lines),
+            "p99": statistics.median(float(m.group(6)) for m in lines),
+            "intervals": len(lines), "count": sum(int(m.group(8)) for m in lines)}
+
+
+def throughput(kind: str, seconds: float) -> dict:
+    """Vehicle states per second that one writing process gets through to a reader process."""
+    tag = new_tag()
+    peer = _peer(["sink", "--tag", tag, "--kind", "swarm" if kind == "swarm" else "vehicle",
+                  "--seconds", str(seconds + 30)])
+    peer.stdout.readline()  # ready
+    typ = SwarmState if kind == "swarm" else VehicleState
+    qos = PROFILES["qos2"].to_qos()
+    dom = Domain(0, cyclone_xml(tag))
+    part = DomainParticipant(0)
+    w = DataWriter(part, Topic(part, FLOOD, typ, qos=qos), qos=qos)
+    try:
+        end = time.monotonic() + 10
+        while w.get_publication_matched_status().current_count < 1 and time.monotonic() < end:
+            time.sleep(0.01)
+        state = np.random.default_rng(0).normal(size=(SWARM_BATCH, 12))
+        s, written, seq = _sample(), 0, 0
+        t0 = time.perf_counter()
+        while time.perf_counter() - t0 < seconds:
+            for _ in range(100 if kind != "swarm" else 1):
+                seq += 1
+                if kind == "swarm":
+                    w.write(swarm_state(0, seq, 0.5, np.arange(SWARM_BATCH), state,
+                                        np.zeros((SWARM_BATCH, 3)), np.ones(SWARM_BATCH),
+                                        np.ones(SWARM_BATCH)))
+                    written += SWARM_BATCH
+                elif kind == "codec":
+                    write_vehicle_state(w, encode_vehicle_state(1, seq, 0.5, *fields(s)[3:]))
+                    written += 1
+                else:
+                    s.seq = seq
+                    w.write(s)
+                    written += 1
+        wall = time.perf_counter() - t0
+        got = json.loads(peer.communicate(timeout=60)[0].strip().splitlines()[-1])
+    finally:
+        part.__del__()
+        dom.__del__()
+        if peer.poll() is None:
+            peer.kill()
+    rate = got["received"] / got["span"] if got["span"] > 0 else 0.0
+    return {"written": written, "write_wall": wall, "received": got["received"],
+            "receive_span": got["span"], "states_per_s": rate}
+
+
+def dds_rows(quick: bool) -> tuple[list[Row], list[Skipped], dict]:
+    count = 2_000 if quick else 20_000
+    raw: dict = {}
+    rows: list[Row] = []
+    skipped: list[Skipped] = []
+    perf = ddsperf_round_trip(3.0 if quick else 10.0)
+    raw["ddsperf"] = perf
+    for mode in ("codec", "library"):
+        rt = python_round_trip(mode, count)
+        raw[f"python_{mode}"] = rt
+        for q in ("p50", "p99"):
+            base = perf[q] if isinstance(perf, dict) else float("nan")
+            target = "ratio <= 2" if (q == "p50" and mode == "codec") else ""
+            met = (rt[q] / base <= 2.0) if target and isinstance(perf, dict) else None
+            rows.append(Row(f"DDS round trip {q}, VehicleState {SIZE} B, 2 Python processes "
+                            f"({mode})", rt[q], "us", f"ddsperf ping/pong {q}, {SIZE} B", base,
+                            target, met))
+    if isinstance(perf, str):
+        skipped.append(Skipped("ddsperf round trip", perf))
+    secs = 1.5 if quick else 5.0
+    base = throughput("library", secs)
+    raw["throughput_library"] = base
+    for kind, label in (("codec", "VehicleState samples (comms.codec)"),
+                        ("swarm", f"SwarmState, {SWARM_BATCH:,} vehicles per sample")):
+        t = throughput(kind, secs)
+        raw[f"throughput_{kind}"] = t
+        rows.append(Row(f"DDS throughput, one Python writer process: {label}", t["states_per_s"],
+                        "states/s", "VehicleState through cyclonedds' write()",
+                        base["states_per_s"], ">= 50,000", check(t["states_per_s"], ">=", 5e4)))
+    return rows, skipped, raw

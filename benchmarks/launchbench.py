@@ -1,0 +1,56 @@
+"""``skyflock launch`` with 16 agent processes at 100 Hz for 60 s (scenarios/bench-launch16.toml).
+
+Each agent is its own interpreter with its own participant, in real time. The
+figures come from the launch's merged ``metrics.json``: DDS deadline misses
+(a gap between two received samples of a link longer than the 20 ms deadline,
+summed over the 240 links), late ticks (a control tick that started a period
+or more late), CPU time per agent, and the p99 age of the samples used.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+from .common import Row, check
+
+SCENARIO = Path(__file__).resolve().parent.parent / "scenarios" / "bench-launch16.toml"
+QUICK = ["followers=3", "duration=3", "formation.radius=3", "initial.radius=7"]
+
+
+def launch_rows(quick: bool, out: Path) -> tuple[list[Row], dict]:
+    run_dir = out / "launch16"
+    if run_dir.exists():
+        shutil.rmtree(run_dir)
+    cmd = [sys.executable, "-m", "skyflock", "launch", str(SCENARIO), "--out", str(run_dir),
+           "--no-plots"]
+    for o in QUICK if quick else []:
+        cmd += ["--set", o]
+    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
+    m = json.loads((run_dir / "metrics.json").read_text())
+    comm, sc = m["comms"], m["scenario"]
+    agents, duration = sc["followers"] + 1, float(sc["duration"])
+    links = agents * (agents - 1) - (agents - 1)  # every follower hears every other vehicle
+    expected = links * duration * sc["control"]["outer_rate"]
+    cpu = [float(v) for v in comm["cpu_time"].values() if v is not None]
+    cpu_share = sum(cpu) / len(cpu) / duration if cpu else float("nan")
+    misses = int(comm["deadline_misses"])
+    raw = {"agents": agents, "duration": duration, "exit_status": m["exit_status"],
+           "deadline_misses": misses, "dds_events": comm.get("dds_events", {}),
+           "late_ticks": comm["late_ticks"], "cpu_time": comm["cpu_time"],
+           "sample_age_p99": comm["sample_age_p99"], "delivered_fraction": comm["delivered_fraction"],
+           "write_timeouts": comm.get("write_timeouts")}
+    period = 1.0 / sc["control"]["outer_rate"]
+    rows = [
+        Row(f"launch, {agents} agent processes, 100 Hz, {duration:g} s: deadline misses", misses,
+            "gaps > 20 ms", "samples expected", expected, "== 0", check(misses, "<=", 0)),
+        Row(f"launch, {agents} agents: late ticks (all agents)", comm["late_ticks"], "ticks",
+            "ticks flown", agents * duration / period),
+        Row(f"launch, {agents} agents: CPU per agent", cpu_share, "of one core", "one core", 1.0),
+        Row(f"launch, {agents} agents: sample age p99", 1e3 * comm["sample_age_p99"], "ms",
+            "control period", 1e3 * period, "", None),
+    ]
+    return rows, raw

@@ -1,0 +1,131 @@
+"""Simulation speed: the paper scenario, swarms of 10 to 10,000 followers, cost exponent, memory.
+
+Physics and the L1 rate loop run at 1 kHz (``physics.rate``, the paper scenarios'
+rate), the position loop and formation law at 100 Hz, in every row. The
+baseline of each row is the project's NumPy reference path
+(``simulate(..., fast=False)``) on the same scenario in the same run.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+import tracemalloc
+
+import numpy as np
+
+from skyflock.formation.potentials import min_ring_radius
+from skyflock.scenarios import load
+from skyflock.sim.engine import simulate
+
+from .common import Row, best_of, check
+
+SIZES = (10, 100, 1_000, 10_000)
+QUICK_SIZES = (2, 10, 40)
+SCALING_RECORD_RATE = 10.0  # [Hz] records of the large swarms (every vehicle, every field)
+
+
+def swarm(followers: int, duration: float) -> list[str]:
+    """Overrides: paper-fig3 with ``followers`` on a ring sized for them (spacing 2 m)."""
+    r = max(3.0, 1.001 * min_ring_radius(followers, 2.0))
+    start = max(7.0, (2.4 + 0.6) / (2.0 * math.sin(math.pi / max(followers, 2))) * 1.05)
+    return [f"followers={followers}", f"formation.radius={r:.6f}", f"initial.radius={start:.6f}",
+            "initial.jitter=0.3", f"duration={duration}", f"output.record_rate={SCALING_RECORD_RATE}"]
+
+
+def _timed(over: list[str], fast: bool, repeats: int) -> tuple[float, float, int]:
+    """(best wall time [s], simulated time [s], vehicles) of simulate() on paper-fig3 + over."""
+    s = load("paper-fig3", over)
+    wall, res = best_of(lambda: simulate(s, fast=fast), repeats)
+    assert res.exit_status == "completed", res.exit_status
+    return wall, s.duration, s.vehicles
+
+
+def warm_up() -> float:
+    """Load the compiled kernels (Numba's on-disk cache) once; return how long it took [s]."""
+    t = time.perf_counter()
+    simulate(load("paper-fig3", ["duration=0.05"]))
+    simulate(load("paper-fig3", swarm(60, 0.02)))
+    return time.perf_counter() - t
+
+
+def paper_rows(quick: bool) -> tuple[list[Row], dict]:
+    """RTF of paper-fig3, ideal and through in-process DDS (qos2, every state at 100 Hz)."""
+    dur = 2.0 if quick else 30.0
+    rows, raw = [], {}
+    wall, sim, n = _timed([f"duration={dur}"], True, 1 if quick else 3)
+    rwall, rsim, _ = _timed([f"duration={min(dur, 2.0 if quick else 10.0)}"], False, 1)
+    rtf, rrtf = sim / wall, rsim / rwall
+    raw["paper_ideal"] = {"duration": sim, "wall": wall, "vehicles": n, "reference_wall": rwall,
+                          "reference_duration": rsim}
+    rows.append(Row("paper-fig3, ideal: real-time factor", rtf, "x real time",
+                    "reference path (NumPy)", rrtf, ">= 100", check(rtf, ">=", 100.0)))
+    vps = n * sim * 1000.0 / wall
+    raw["paper_ideal"]["vehicle_steps_per_s"] = vps
+    over = [f"duration={dur}", "transport='dds'", "dds.qos='qos2'"]
+    dwall, dsim, _ = _timed(over, True, 1 if quick else 2)
+    rdwall, rdsim, _ = _timed([f"duration={min(dur, 2.0 if quick else 10.0)}", "transport='dds'",
+                               "dds.qos='qos2'"], False, 1)
+    drtf = dsim / dwall
+    raw["paper_dds"] = {"duration": dsim, "wall": dwall, "reference_wall": rdwall,
+                        "reference_duration": rdsim}
+    rows.append(Row("paper-fig3, in-process DDS (qos2, 100 Hz): real-time factor", drtf,
+                    "x real time", "reference path (NumPy), same DDS", rdsim / rdwall, ">= 20",
+                    check(drtf, ">=", 20.0)))
+    return rows, raw
+
+
+def scaling_rows(quick: bool) -> tuple[list[Row], dict]:
+    """Vehicle-steps/s and RTF for each swarm size; the fitted exponent of cost against N."""
+    sizes = QUICK_SIZES if quick else SIZES
+    rows, raw = [], {}
+    cost, rcost = {}, {}
+    for f in sizes:
+        dur = {10: 10.0, 100: 5.0, 1_000: 2.0, 10_000: 0.5}.get(f, 0.5)
+        rdur = {10: 1.0, 100: 0.5, 1_000: 0.1, 10_000: 0.02}.get(f, 0.2)
+        if quick:
+            dur, rdur = 0.3, 0.1
+        wall, sim, n = _timed(swarm(f, dur), True, 1 if quick or f >= 1000 else 2)
+        rwall, rsim, _ = _timed(swarm(f, rdur), False, 1)
+        vps, rvps = n * sim * 1000.0 / wall, n * rsim * 1000.0 / rwall
+        cost[n], rcost[n] = wall / sim, rwall / rsim
+        raw[f"followers_{f}"] = {"vehicles": n, "duration": sim, "wall": wall, "rtf": sim / wall,
+                                 "reference_duration": rsim, "reference_wall": rwall}
+        target, met = ("", None)
+        if f == 1_000:
+            target, met = ">= 1e6 (1x real time)", check(vps, ">=", 1e6)
+        rows.append(Row(f"{f:,} followers, ideal, 1 kHz: vehicle-steps/s (RTF {sim / wall:.3g})",
+                        vps, "vehicle-steps/s", "reference path (NumPy)", rvps, target, met))
+    lo, hi = (101, 10_001) if not quick else (min(cost), max(cost))
+    xs = [v for v in cost if lo <= v <= hi]
+    expo = float(np.polyfit(np.log(xs), np.log([cost[v] for v in xs]), 1)[0])
+    rexpo = float(np.polyfit(np.log(xs), np.log([rcost[v] for v in xs]), 1)[0])
+    raw["cost_exponent"] = {"vehicles": xs, "fast": expo, "reference": rexpo}
+    rows.append(Row(f"cost exponent, N = {xs[0] - 1:,} to {xs[-1] - 1:,} (log-log fit)", expo, "",
+                    "reference path (NumPy)", rexpo, "<= 1.15", check(expo, "<=", 1.15)))
+    return rows, raw
+
+
+def _peak_bytes(over: list[str], fast: bool) -> float:
+    s = load("paper-fig3", over)
+    tracemalloc.start()
+    try:
+        simulate(s, fast=fast)
+        return float(tracemalloc.get_traced_memory()[1])
+    finally:
+        tracemalloc.stop()
+
+
+def memory_row(quick: bool) -> tuple[list[Row], dict]:
+    """Peak traced allocation of one run per vehicle (records at 10 Hz included)."""
+    f = 100 if quick else 10_000
+    dur = 0.1 if quick else 1.0
+    peak = _peak_bytes(swarm(f, dur), True)
+    rpeak = _peak_bytes(swarm(f, 0.02), False)
+    n = f + 1
+    raw = {"followers": f, "duration": dur, "record_rate": SCALING_RECORD_RATE, "peak": peak,
+           "reference_peak": rpeak, "records": int(dur * SCALING_RECORD_RATE) + 1}
+    row = Row(f"memory per vehicle, {f:,} followers, {dur:g} s, records at "
+              f"{SCALING_RECORD_RATE:g} Hz (tracemalloc peak / N)", peak / n, "bytes",
+              "reference path (NumPy)", rpeak / n)
+    return [row], raw
