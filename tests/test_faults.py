@@ -190,3 +190,59 @@ def test_killed_follower_restarts_and_rejoins(tmp_path: Path) -> None:
     assert min(seps) >= 0.9 * s.formation.spacing
     assert np.max(np.abs(radius_errors(rec.states[-1], s.formation))) < 0.05 * s.formation.radius
     assert res.exit_status == "completed", res.exit_status
+
+
+def test_delay_channel_releases_in_order_within_the_jitter() -> None:
+    """Each item is released between delay and delay + jitter after it arrived."""
+    from skyflock.comms.channel import DelayChannel
+
+    ch = DelayChannel(0.05, 0.02, (7, 1))
+    for k in range(200):
+        ch.push(0.01 * k, k)
+    seen = []
+    for step in range(0, 400):
+        now = 0.001 * step * 10
+        for k in ch.ready(now):
+            assert 0.05 - 1e-9 <= now - 0.01 * k <= 0.07 + 0.01
+            seen.append(k)
+    assert sorted(seen) == list(range(200)) and seen != list(range(200))  # jitter reorders
+    assert len(ch) == 0
+
+
+def test_in_process_delay_and_jitter_are_deterministic() -> None:
+    """faults.delay/jitter in a lockstep DDS run: ages as set, the same states twice."""
+    from skyflock.metrics.summary import summarize
+    from skyflock.sim.runner import run
+
+    ov = ["duration=6", "faults.delay=0.05", "faults.jitter=0.03"]
+    a, b = run(load("paper-fig6", ov)), run(load("paper-fig6", ov))
+    np.testing.assert_array_equal(a.states, b.states)
+    c = summarize(a)["comms"]
+    assert 0.05 <= c["sample_age_p50"] * 1.012 and c["sample_age_p99"] <= 0.09 * 1.012
+    assert summarize(a)["converged"] is True
+
+
+def test_delay_beyond_the_failsafe_timeout_keeps_followers_in_hold() -> None:
+    """Leader data always older than failsafe.timeout: followers hold, never fly formation."""
+    from skyflock.sim.modes import Mode
+    from skyflock.sim.runner import run
+
+    res = run(load("paper-fig6", ["duration=4", "faults.delay=0.3"]))
+    assert np.all(res.modes[:, 1:] == int(Mode.HOLD))
+    assert res.comm["failsafe_time"] > 3 * 3.9
+
+
+def test_delay_on_the_ideal_transport_is_a_one_line_error(tmp_path: Path) -> None:
+    """The ideal transport has no channel: asking to delay it is a clear error, exit 2."""
+    p = subprocess.run([*CMD, "run", "paper-fig3", "--set", "faults.delay=0.1", "--out",
+                        str(tmp_path)], capture_output=True, text=True, timeout=60)
+    assert p.returncode == 2 and p.stderr.count("\n") == 1 and "faults.delay" in p.stderr
+
+
+def test_launched_agents_apply_the_delay(tmp_path: Path) -> None:
+    """Agents hold received samples for faults.delay (wall time): ages start there."""
+    ov = ["duration=6", "faults.delay=0.04"]
+    res = launch(load("paper-fig6", ov), "paper-fig6", ov, tmp_path / "d")
+    c = res.comm
+    assert res.exit_status == "completed" and c["lost"] == 0
+    assert 0.04 <= c["sample_age_p50"] * 1.012 < 0.07

@@ -31,6 +31,7 @@ from cyclonedds.sub import DataReader
 from cyclonedds.topic import Topic
 
 from .ages import AgeHistogram
+from .channel import DelayChannel
 from .compat import instance_handle, requested_incompatible_qos, subscription_matched
 from .codec import encode_vehicle_state, take_vehicle_states, write_vehicle_state
 from .config import cyclone_xml, new_tag
@@ -93,6 +94,9 @@ class DdsSettings:
     leader_silent: tuple[float, ...] = ()  # [start, end) sim seconds: the leader does not write
     xmit_loss: float = 0.0  # fraction of packets Cyclone drops on send (test option)
     security: str = ""  # a <Security> section: DDS Security for every participant (one identity)
+    delay: float = 0.0  # [s] emulated channel: received samples are held this long (sim time)
+    jitter: float = 0.0  # [s] plus a seeded uniform extra in [0, jitter)
+    seed: int = 0
 
 
 class DdsTransport:
@@ -132,6 +136,8 @@ class DdsTransport:
         self.links: dict[tuple[int, int], LinkStats] = {
             (i, j): LinkStats() for j in range(1, vehicles) for i in range(vehicles) if i != j
         }
+        self.channels = [DelayChannel(settings.delay, settings.jitter, (settings.seed, j))
+                         for j in range(vehicles)]
         nf = vehicles - 1
         self.known = np.full((vehicles, vehicles, 9), np.nan)  # receiver, sender, pos/vel/acc
         self.known_stamp = np.full((vehicles, vehicles), -math.inf)
@@ -218,16 +224,27 @@ class DdsTransport:
                 continue
             if validator.check(s, now, s.sample_info.publication_handle) is not None:
                 continue
-            link = self.links[(s.vehicle_id, j)]
-            link.record(s.seq, s.stamp, now, self.settings.profile.deadline)
-            if s.stamp >= self.known_stamp[j, s.vehicle_id]:
-                self.known[j, s.vehicle_id] = (*s.position, *s.velocity, *s.acceleration)
-                self.known_stamp[j, s.vehicle_id] = s.stamp
             if s.stamp == now:
                 fresh += 1
+            sample = (s.vehicle_id, s.seq, s.stamp, (*s.position, *s.velocity, *s.acceleration))
+            if self.channels[j].active:
+                self.channels[j].push(now, sample)
+            else:
+                self._use(j, sample, now)
         return fresh
 
+    def _use(self, j: int, sample: tuple, now: float) -> None:
+        """Follower j's controller gets a sample: account for it, keep the newest."""
+        vid, seq, stamp, values = sample
+        self.links[(vid, j)].record(seq, stamp, now, self.settings.profile.deadline)
+        if stamp >= self.known_stamp[j, vid]:
+            self.known[j, vid] = values
+            self.known_stamp[j, vid] = stamp
+
     def _view(self, t: float) -> SwarmView:
+        for j in range(1, self.n):
+            for sample in self.channels[j].ready(t):
+                self._use(j, sample, t)
         lead = self.known[1:, 0]
         age = t - self.known_stamp[1:, 0]
         peers = self.known[1:, 1:, 0:3]

@@ -27,6 +27,7 @@ from cyclonedds.core import DDSException
 
 from ..comms.config import load_xml
 from ..comms.contracts import SwarmView
+from ..comms.channel import DelayChannel
 from ..comms.dds import LinkStats
 from ..comms.messages import FormationConfig, VehicleState
 from ..comms.qos import PROFILES
@@ -76,6 +77,7 @@ class Agent:
         lim = ValidationLimits(s.dds.position_bound, s.dds.speed_bound, s.dds.future_tolerance)
         self.validator = SampleValidator(s.vehicles, own_id=vid, limits=lim,
                                          leaders=frozenset({0, *s.failover.backups}))
+        self.channel = DelayChannel(s.faults.delay, s.faults.jitter, (s.seed, vid))
         self.leader_link = (LeaderLink(s, vid, self.ep, lim, start_at)
                             if s.failover.backups else None)
         self.leading = self.is_leader
@@ -201,12 +203,14 @@ class Agent:
                 continue
             if self.validator.check(smp, now, smp.sample_info.publication_handle) is not None:
                 continue
-            # a foreign leader's backlog from before the common start is not an age
-            self.links[smp.vehicle_id].record(smp.seq, smp.stamp, now, self.link_deadline,
-                                              keep_age=smp.stamp >= self.start_at)
-            if smp.stamp >= self.known_stamp[smp.vehicle_id]:
-                self.known[smp.vehicle_id] = (*smp.position, *smp.velocity, *smp.acceleration)
-                self.known_stamp[smp.vehicle_id] = smp.stamp
+            sample = (smp.vehicle_id, smp.seq, smp.stamp,
+                      (*smp.position, *smp.velocity, *smp.acceleration))
+            if self.channel.active:
+                self.channel.push(now, sample)
+            else:
+                self._use(sample, now)
+        for sample in self.channel.ready(now):
+            self._use(sample, now)
         peers = self.known[1:, 0:3].copy()
         if self.vid:
             peers[self.vid - 1] = np.nan  # not itself
@@ -238,6 +242,15 @@ class Agent:
             self.guard = FollowerGuard(1)
             self.mode = Mode.FORMATION
         self.leading = lead
+
+    def _use(self, sample: tuple, now: float) -> None:
+        """The controller gets a sample (after the emulated delay, if any)."""
+        vid, seq, stamp, values = sample
+        # a foreign leader's backlog from before the common start is not an age
+        self.links[vid].record(seq, stamp, now, self.link_deadline, keep_age=stamp >= self.start_at)
+        if stamp >= self.known_stamp[vid]:
+            self.known[vid] = values
+            self.known_stamp[vid] = stamp
 
     def _command(self, t: float, view: SwarmView | None, tick: float) -> None:
         if self.leading:

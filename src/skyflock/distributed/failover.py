@@ -21,6 +21,7 @@ import math
 
 import numpy as np
 
+from ..comms.channel import DelayChannel
 from ..comms.dds import LinkStats
 from ..comms.messages import LeaderState
 from ..comms.validate import SampleValidator, ValidationLimits
@@ -62,6 +63,7 @@ class LeaderLink:
         self.stronger_heard = start_at  # wall time a stronger writer was last heard
         self.links: dict[int, LinkStats] = {}  # per vehicle that flew the leader role
         self.seq = 0
+        self.channel = DelayChannel(s.faults.delay, s.faults.jitter, (s.seed, vid, 1))
         self.takeovers: list[float] = []  # wall times this backup took the leader's role
         self.handbacks: list[float] = []
 
@@ -94,15 +96,25 @@ class LeaderLink:
                 continue
             if self.validator.check(smp, now, smp.sample_info.publication_handle) is not None:
                 continue
-            if self.strength is not None and smp.strength > self.strength:
-                self.stronger_heard = max(self.stronger_heard, now)
-            link = self.links.setdefault(smp.vehicle_id, LinkStats())
-            link.record(smp.seq, smp.stamp, now, self.s.failsafe.timeout,
-                        keep_age=smp.stamp >= keep_age)
-            if smp.stamp >= self.stamp or smp.vehicle_id != self.leader_id:
-                self.known[:] = (*smp.position, *smp.velocity, *smp.acceleration)
-                self.stamp = smp.stamp
-                self.leader_id = smp.vehicle_id
+            sample = (smp.vehicle_id, smp.strength, smp.seq, smp.stamp,
+                      (*smp.position, *smp.velocity, *smp.acceleration))
+            if self.channel.active:
+                self.channel.push(now, sample)
+            else:
+                self._use(sample, now, keep_age)
+        for sample in self.channel.ready(now):
+            self._use(sample, now, keep_age)
+
+    def _use(self, sample: tuple, now: float, keep_age: float) -> None:
+        vid, strength, seq, stamp, values = sample
+        if self.strength is not None and strength > self.strength:
+            self.stronger_heard = max(self.stronger_heard, now)
+        link = self.links.setdefault(vid, LinkStats())
+        link.record(seq, stamp, now, self.s.failsafe.timeout, keep_age=stamp >= keep_age)
+        if stamp >= self.stamp or vid != self.leader_id:
+            self.known[:] = values
+            self.stamp = stamp
+            self.leader_id = vid
 
     def should_lead(self, now: float, leading: bool) -> bool:
         """A backup leads while no stronger writer has been heard for ``failover.lease``."""

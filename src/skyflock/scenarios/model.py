@@ -84,6 +84,8 @@ class FailsafeParams:
 @dataclass(frozen=True)
 class FaultParams:
     leader_silent: tuple[float, ...] = ()  # [start, end) [s]: the leader publishes nothing
+    delay: float = 0.0  # [s] every received sample is held this long before use
+    jitter: float = 0.0  # [s] plus a seeded uniform random extra in [0, jitter)
 
 
 @dataclass(frozen=True)

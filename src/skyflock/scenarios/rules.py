@@ -286,6 +286,8 @@ RULES: dict[str, Any] = {
     "failsafe.land_speed": Num(0.0, 10.0, lo_open=True),
     # [faults]
     "faults.leader_silent": Window(),
+    "faults.delay": Num(0.0, 10.0),
+    "faults.jitter": Num(0.0, 10.0),
     # [failover]
     "failover.backups": Ids(),
     "failover.lease": Num(0.0, 60.0, lo_open=True),

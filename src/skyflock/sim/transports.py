@@ -9,6 +9,11 @@ from ..scenarios.model import Scenario
 
 def make_transport(s: Scenario) -> Transport:
     if s.transport == "ideal":
+        if s.faults.delay > 0.0 or s.faults.jitter > 0.0:
+            from ..comms.dds_errors import TransportError
+
+            raise TransportError("faults.delay: the ideal transport has no channel to delay; "
+                                 "use transport = \"dds\" or 'skyflock launch'")
         return IdealTransport(s.followers, s.faults.leader_silent)
     from ..comms.config import load_xml
     from ..comms.dds import DdsSettings, DdsTransport
@@ -23,6 +28,7 @@ def make_transport(s: Scenario) -> Transport:
         limits=ValidationLimits(s.dds.position_bound, s.dds.speed_bound, s.dds.future_tolerance),
         leader_silent=s.faults.leader_silent, xml=load_xml(s.dds.config_file),
         xmit_loss=s.dds.xmit_loss, security=_security(s),
+        delay=s.faults.delay, jitter=s.faults.jitter, seed=s.seed,
     )
     f = s.formation
     config = FormationConfig(
