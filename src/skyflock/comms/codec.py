@@ -24,9 +24,9 @@ import struct
 from collections.abc import Sequence
 
 import numpy as np
-from cyclonedds.core import DDSException, InstanceState, SampleState, ViewState
-from cyclonedds.internal import InvalidSample
+from cyclonedds.core import DDSException
 
+from .compat import invalid_sample, take_serialized
 from .messages import SwarmState, VehicleState
 
 try:  # the C entry points of cyclonedds-python (PyPI 11.x and 0.10.x alike)
@@ -37,7 +37,6 @@ except ImportError:  # pragma: no cover - then the library path below is used
 XCDR1_LE = b"\x00\x01\x00\x00"  # encapsulation: CDR (XCDR1), little endian, no options
 VEHICLE_STATE = struct.Struct("<4siId15dbb2x")  # header + fields + padding to 4: 144 bytes
 _BODY = VEHICLE_STATE.size - 2  # the library's bytes before padding (142)
-ANY = SampleState.Any | ViewState.Any | InstanceState.Any
 
 
 def encode_vehicle_state(
@@ -76,9 +75,7 @@ def take_vehicle_states(reader, n: int = 1024) -> list:
     """``reader.take(N=n)`` for a ``VehicleState`` reader, decoded by :func:`decode_vehicle_state`."""
     if ddspy_take is None:
         return reader.take(N=n)
-    ret = ddspy_take(reader._ref, ANY, n)
-    if isinstance(ret, int):
-        raise DDSException(ret, f"Occurred while taking data in {reader!r}")
+    ret = take_serialized(reader, n)  # comms.compat: the 11.x and the 0.10 signature
     out = []
     for data, info in ret:
         if info.valid_data:
@@ -86,7 +83,7 @@ def take_vehicle_states(reader, n: int = 1024) -> list:
             s.sample_info = info
             out.append(s)
         else:
-            out.append(InvalidSample(VehicleState.deserialize_key(data), info))
+            out.append(invalid_sample(VehicleState, data, info))
     return out
 
 

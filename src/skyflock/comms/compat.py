@@ -9,6 +9,9 @@ the API skyflock uses, except:
   through the binding's own library handle and status structures;
 * 0.10.5's ``Entity.get_instance_handle()`` fails (``int()`` of a ctypes
   value): the handle is read through the same C call;
+* the binding's C ``take`` is ``ddspy_take(reader, mask, n)`` in 11.x and
+  ``ddspy_take(reader, n)`` (any state) in 0.10, and only 11.x types have
+  ``deserialize_key``: :func:`take_serialized` and :func:`invalid_sample`;
 * only a library built with DDS Security exports the ``DDS_Security_*``
   helpers, which is how :func:`has_security` tells.
 
@@ -80,3 +83,32 @@ def instance_handle(entity: Any) -> int:
 def has_security() -> bool:
     """Is the loaded Cyclone DDS library built with DDS Security?"""
     return hasattr(_lib(), "DDS_Security_BinaryProperty_alloc")
+
+
+def _is_11x() -> bool:
+    """The 11.x binding generation: readers have status getters (and take has a mask)."""
+    from cyclonedds.sub import DataReader
+
+    return hasattr(DataReader, "get_subscription_matched_status")
+
+
+def take_serialized(reader: Any, n: int) -> list:
+    """Take up to ``n`` samples in any state: (serialized bytes, SampleInfo) pairs."""
+    from cyclonedds._clayer import ddspy_take
+    from cyclonedds.core import DDSException, InstanceState, SampleState, ViewState
+
+    if _is_11x():
+        ret = ddspy_take(reader._ref, SampleState.Any | ViewState.Any | InstanceState.Any, n)
+    else:
+        ret = ddspy_take(reader._ref, n)
+    if isinstance(ret, int):
+        raise DDSException(ret, f"Occurred while taking data in {reader!r}")
+    return ret
+
+
+def invalid_sample(typ: Any, data: bytes, info: Any) -> Any:
+    """A dispose/unregister notice as ``reader.take()`` returns it (key decoded if it can be)."""
+    from cyclonedds.internal import InvalidSample
+
+    key = typ.deserialize_key(data) if hasattr(typ, "deserialize_key") else data
+    return InvalidSample(key, info)
