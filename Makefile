@@ -3,12 +3,13 @@
 #   make test   set up (.venv) and run the test suite (as root: installs Fast DDS for the interop tests)
 #   make paper  every paper scenario into out/
 #   make secure-setup  (root) the DDS Security build in .venv-secure; make test-secure: its tests
+#   make bench  set up (.venv + the bench extra, ddsperf as root) and run python -m benchmarks
 PYTHON ?= python3
 VENV   ?= .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: setup run test paper clean interop-deps netlab-deps secure-setup test-secure
+.PHONY: setup run test paper clean interop-deps netlab-deps secure-setup test-secure bench bench-deps
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -57,6 +58,23 @@ secure-setup:
 test-secure:
 	@sh scripts/secure-setup.sh $(PYTHON) $(SECURE_VENV) || { rc=$$?; [ $$rc = 3 ] && exit 0; exit $$rc; }; \
 	$(SECURE_VENV)/bin/python -m pytest tests/test_security.py
+
+# ddsperf (Debian's cyclonedds-tools), the C side of the DDS round-trip benchmark; without it
+# that row is skipped with the reason. The bench extra adds RotorPy for its comparison row.
+bench-deps:
+	@if command -v ddsperf >/dev/null 2>&1; then :; \
+	elif [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then \
+		export DEBIAN_FRONTEND=noninteractive; \
+		apt-cache show cyclonedds-tools >/dev/null 2>&1 || apt-get update -qq || exit 1; \
+		apt-get install -y -qq cyclonedds-tools || exit 1; \
+	else echo "bench-deps: ddsperf not found and not root: the ddsperf row will be skipped"; fi
+
+$(VENV)/.bench: $(STAMP)
+	$(BIN)/python -m pip install --quiet -e '.[test,bench]'
+	touch $@
+
+bench: $(VENV)/.bench bench-deps
+	nice -n 10 $(BIN)/python -m benchmarks --out out/bench/bench.json
 
 paper: setup
 	for s in paper-fig3 paper-fig5 paper-fig6 paper-fig7 paper-fig8 l1-torque-disturbance; do \

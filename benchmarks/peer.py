@@ -14,20 +14,29 @@ import argparse
 import json
 import time
 
-from cyclonedds.core import Policy, Qos, ReadCondition, WaitSet
+from cyclonedds.core import (
+    InstanceState,
+    Policy,
+    Qos,
+    ReadCondition,
+    SampleState,
+    ViewState,
+    WaitSet,
+)
 from cyclonedds.domain import Domain, DomainParticipant
 from cyclonedds.pub import DataWriter
 from cyclonedds.sub import DataReader
 from cyclonedds.topic import Topic
 from cyclonedds.util import duration
 
-from skyflock.comms.codec import ANY, encode_vehicle_state, take_vehicle_states, write_vehicle_state
+from skyflock.comms.codec import encode_vehicle_state, take_vehicle_states, write_vehicle_state
 from skyflock.comms.config import cyclone_xml
 from skyflock.comms.messages import SwarmState, VehicleState
 from skyflock.comms.qos import PROFILES
 
 DOMAIN = 0
 PING, PONG, FLOOD = "skyflock_bench_ping", "skyflock_bench_pong", "skyflock_bench_flood"
+ANY = SampleState.Any | ViewState.Any | InstanceState.Any
 PING_QOS = Qos(Policy.Reliability.Reliable(duration(milliseconds=100)), Policy.History.KeepLast(1))
 
 
