@@ -30,7 +30,8 @@ from ..trajectories import Trajectory
 from .modes import Mode
 from .neighbours import Grid, repulsion_per_receiver
 from .outer_kernel import O_KA, O_KDIM, O_SILENT_END, O_SILENT_START, O_SPACING, outer_params
-from .result import Result
+from .result import Result, close_transport, comm_summary
+from .setup import step_counts
 from .stepper import InnerLoop
 from .tick_kernel import (
     A_COUNT,
@@ -172,10 +173,7 @@ def simulate_compiled(
     """Run ``s`` from ``state`` through the compiled kernels (see the module docstring)."""
     q = s.vehicle
     n, nf = s.vehicles, s.followers
-    dt = 1.0 / s.physics.rate
-    steps = round(s.duration * s.physics.rate)
-    outer_div = round(s.physics.rate / s.control.outer_rate)
-    rec_div = max(1, round(s.physics.rate / s.output.record_rate))
+    dt, steps, outer_div, rec_div = step_counts(s)
     inner = InnerLoop(s, state, fast=True)
     analysis = analyse(s.l1, q, q.inertia, inner.true_inertia[0])
     b = _buffers(s, state, inner, steps // rec_div + 1)
@@ -186,7 +184,6 @@ def simulate_compiled(
         prm[O_SILENT_START], prm[O_SILENT_END] = silent[0], silent[1]
     chunk = max(1, CHUNK_VEHICLE_STEPS // (n * outer_div)) if ideal else 1
     exit_status = "completed"
-    stats: dict = {}
     try:
         while True:
             k = int(b.ctr[C_K])
@@ -204,10 +201,8 @@ def simulate_compiled(
     except KeyboardInterrupt:
         exit_status = f"interrupted at t={b.ctr[C_K] * dt:.3f} s"
     finally:
-        stats = transport.statistics() if hasattr(transport, "statistics") else {}
-        transport.close()
-    fs_time = float(b.acc[A_FAILSAFE])
-    comm = dict(stats, failsafe_time=fs_time) if stats or fs_time else {}
+        stats = close_transport(transport)
+    comm = comm_summary(stats, float(b.acc[A_FAILSAFE]))
     r = int(b.ctr[C_REC])
     return Result(
         comm=comm, scenario=s, times=b.r_t[:r], states=b.r_x[:r], reference=b.r_ref[:r],

@@ -31,8 +31,8 @@ from ..metrics.geometry import min_pairwise_distance, radius_errors
 from ..scenarios.model import Scenario
 from .kernel import HAVE_NUMBA
 from .modes import Mode
-from .result import Result
-from .setup import build_trajectory, initial_state
+from .result import Result, close_transport, comm_summary
+from .setup import build_trajectory, initial_state, step_counts
 from .stepper import FollowerGuard, InnerLoop, follower_acceleration, leader_acceleration
 from .tick_kernel import POSITION_LIMIT
 from .transports import make_transport
@@ -78,10 +78,7 @@ def simulate(
                                  progress, t_wall)
     q = s.vehicle
     n, nf = s.vehicles, s.followers
-    dt = 1.0 / s.physics.rate
-    steps = round(s.duration * s.physics.rate)
-    outer_div = round(s.physics.rate / s.control.outer_rate)
-    rec_div = max(1, round(s.physics.rate / s.output.record_rate))
+    dt, steps, outer_div, rec_div = step_counts(s)
     n_rec = steps // rec_div + 1  # samples a complete run records
 
     traj = build_trajectory(s.leader)
@@ -103,7 +100,6 @@ def simulate(
     min_sep = math.inf
     pe_max = sig_max = sig_rate_max = 0.0
     exit_status = "completed"
-    stats: dict = {}
     k = 0
     try:
         while True:
@@ -154,9 +150,8 @@ def simulate(
     except KeyboardInterrupt:
         exit_status = f"interrupted at t={k * dt:.3f} s"
     finally:
-        stats = transport.statistics() if hasattr(transport, "statistics") else {}
-        transport.close()
-    comm = dict(stats, failsafe_time=guard.failsafe_time) if stats or guard.failsafe_time else {}
+        stats = close_transport(transport)
+    comm = comm_summary(stats, guard.failsafe_time)
     r = rec.arrays()
     return Result(
         comm=comm, scenario=s, times=r["t"], states=r["x"], reference=r["ref"],

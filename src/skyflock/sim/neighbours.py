@@ -82,9 +82,17 @@ def repulsion(pos, kdim, spacing, gain, out, cells, heads, nxt):
                     _pair_force(pos, i, j, kdim, spacing, gain, out)
         return
     build_grid(pos, kdim, spacing, cells, heads, nxt)
+    _scan(pos, kdim, cells, heads, nxt, True, spacing, gain, out)
+
+
+@njit(cache=True)
+def _scan(pos, kdim, cells, heads, nxt, forces, spacing, gain, out):
+    """Visit every pair in the same or adjacent cells of the built grid: add its repulsion to
+    ``out`` (``forces``) or return the smallest 3D distance among them."""
     mask = heads.shape[0] - 1
     r2 = 1 if kdim == 3 else 0
-    for i in range(m):
+    best = math.inf
+    for i in range(pos.shape[0]):
         for d0 in range(-1, 2):
             for d1 in range(-1, 2):
                 for d2 in range(-r2, r2 + 1):
@@ -92,8 +100,12 @@ def repulsion(pos, kdim, spacing, gain, out, cells, heads, nxt):
                     j = heads[_bucket(c0, c1, c2, mask)]
                     while j >= 0:
                         if j != i and cells[j, 0] == c0 and cells[j, 1] == c1 and cells[j, 2] == c2:
-                            _pair_force(pos, i, j, kdim, spacing, gain, out)
+                            if forces:
+                                _pair_force(pos, i, j, kdim, spacing, gain, out)
+                            elif j > i:
+                                best = min(best, _dist3(pos, i, j))
                         j = nxt[j]
+    return best
 
 
 @njit(cache=True)
@@ -144,22 +156,10 @@ def min_distance(pos, kdim, h0, cells, heads, nxt):
             for j in range(i + 1, m):
                 best = min(best, _dist3(pos, i, j))
         return best
-    mask = heads.shape[0] - 1
-    r2 = 1 if kdim == 3 else 0
     h = h0
     while True:
         build_grid(pos, kdim, h, cells, heads, nxt)
-        best = math.inf
-        for i in range(m):
-            for d0 in range(-1, 2):
-                for d1 in range(-1, 2):
-                    for d2 in range(-r2, r2 + 1):
-                        c0, c1, c2 = cells[i, 0] + d0, cells[i, 1] + d1, cells[i, 2] + d2
-                        j = heads[_bucket(c0, c1, c2, mask)]
-                        while j >= 0:
-                            if j > i and cells[j, 0] == c0 and cells[j, 1] == c1 and cells[j, 2] == c2:
-                                best = min(best, _dist3(pos, i, j))
-                            j = nxt[j]
+        best = _scan(pos, kdim, cells, heads, nxt, False, 0.0, 0.0, pos)
         if best < h:
             return best
         h *= 2.0

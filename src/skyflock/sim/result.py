@@ -43,3 +43,16 @@ class Result:
     @property
     def samples(self) -> int:
         return len(self.times)
+
+
+def close_transport(transport) -> dict:
+    """Close a run's transport and return its statistics (none for the ideal one)."""
+    try:
+        return transport.statistics() if hasattr(transport, "statistics") else {}
+    finally:
+        transport.close()
+
+
+def comm_summary(stats: dict, failsafe_time: float) -> dict:
+    """``Result.comm``: the transport's statistics and the follower-seconds in failsafe."""
+    return dict(stats, failsafe_time=failsafe_time) if stats or failsafe_time else {}

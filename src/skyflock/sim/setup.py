@@ -90,3 +90,10 @@ def initial_state(s: Scenario, traj: Trajectory) -> np.ndarray:
     start = traj.sample(0.0)[0]
     pos = initial_positions(s, start)
     return hover_state(pos, np.full(len(pos), math.radians(s.leader.yaw_deg)))
+
+
+def step_counts(s: Scenario) -> tuple[float, int, int, int]:
+    """(physics step [s], physics steps of the run, steps per outer tick, steps per record)."""
+    steps = round(s.duration * s.physics.rate)
+    outer_div = round(s.physics.rate / s.control.outer_rate)
+    return 1.0 / s.physics.rate, steps, outer_div, max(1, round(s.physics.rate / s.output.record_rate))
