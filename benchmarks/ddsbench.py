@@ -35,6 +35,7 @@ from skyflock.comms.codec import (
     take_vehicle_states,
     write_vehicle_state,
 )
+from skyflock.comms.compat import publication_matched, subscription_matched
 from skyflock.comms.config import cyclone_xml, new_tag
 from skyflock.comms.messages import SwarmState, VehicleState
 from skyflock.comms.qos import PROFILES
@@ -62,8 +63,8 @@ def _peer(args: list[str]) -> subprocess.Popen:
 def _matched(ep: Endpoints, timeout: float = 10.0) -> None:
     end = time.monotonic() + timeout
     while time.monotonic() < end:
-        r = ep.reader.get_subscription_matched_status().current_count
-        w = ep.writer.get_publication_matched_status().current_count if ep.writer else 1
+        r = subscription_matched(ep.reader)
+        w = publication_matched(ep.writer) if ep.writer else 1
         if r and w:
             return
         time.sleep(0.01)
@@ -137,7 +138,7 @@ def throughput(kind: str, seconds: float) -> dict:
     w = DataWriter(part, Topic(part, FLOOD, typ, qos=qos), qos=qos)
     try:
         end = time.monotonic() + 10
-        while w.get_publication_matched_status().current_count < 1 and time.monotonic() < end:
+        while publication_matched(w) < 1 and time.monotonic() < end:
             time.sleep(0.01)
         state = np.random.default_rng(0).normal(size=(SWARM_BATCH, 12))
         s, written, seq = _sample(), 0, 0
