@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import itertools
 import os
+import shutil
+import subprocess
 import time
 
 from cyclonedds.domain import Domain, DomainParticipant
@@ -39,3 +41,21 @@ def wait_until(cond, timeout: float = 5.0, step: float = 0.005) -> bool:
 
 def participant(domain_id: int) -> DomainParticipant:
     return DomainParticipant(domain_id)
+
+
+# a shell prologue: bring up lo in the fresh network namespace, then run the command given
+_NETNS = ["unshare", "-n", "sh", "-c", 'ip link set lo up && exec "$0" "$@"']
+
+
+def netns_ok() -> bool:
+    """Root with a working ``unshare -n`` (and ``ip``): a test can get a namespace of its own."""
+    if os.geteuid() != 0 or not shutil.which("unshare") or not shutil.which("ip"):
+        return False
+    p = subprocess.run(["unshare", "-n", "sh", "-c", "ip link set lo up"], capture_output=True,
+                       timeout=20, check=False)
+    return p.returncode == 0
+
+
+def in_private_netns(cmd: list[str]) -> list[str]:
+    """``cmd`` run in a new network namespace holding only ``lo`` (up)."""
+    return [*_NETNS, *cmd]

@@ -13,6 +13,13 @@ from cyclonedds.sub import DataReader
 from cyclonedds.topic import Topic
 
 from ddsutil import isolated_domain, participant, wait_until
+from skyflock.comms.compat import (
+    offered_incompatible_qos,
+    publication_matched,
+    requested_deadline_missed,
+    requested_incompatible_qos,
+    subscription_matched,
+)
 from skyflock.comms.contracts import SwarmSnapshot
 from skyflock.comms.dds import DdsSettings, DdsTransport, close
 from skyflock.comms.qos import CONFIG_QOS, QOS1, QOS2, QosProfile
@@ -46,7 +53,7 @@ def test_write_reads_back_equal(pair) -> None:
     """A VehicleState written is read back field for field, bit-identical."""
     a, b = pair
     w, r = link(a, b, QOS2, QOS2)
-    assert wait_until(lambda: w.get_publication_matched_status().current_count == 1)
+    assert wait_until(lambda: publication_matched(w) == 1)
     sent = state(0, seq=7, stamp=12.345678901234, position=[math.pi, -1e-300, 1e300])
     w.write(sent)
     got = []
@@ -59,7 +66,7 @@ def test_qos2_delivers_500_in_order(pair) -> None:
     """qos2 (reliable, keep all) delivers every one of 500 samples, in order."""
     a, b = pair
     w, r = link(a, b, QOS2, QOS2)
-    assert wait_until(lambda: w.get_publication_matched_status().current_count == 1)
+    assert wait_until(lambda: publication_matched(w) == 1)
     for k in range(500):
         w.write(state(0, seq=k + 1, stamp=float(k)))
     got: list[VehicleState] = []
@@ -71,7 +78,7 @@ def test_qos1_keep_last_slow_reader_gets_only_newest(pair) -> None:
     """qos1 (best effort, keep last 1): a reader that reads late finds only the newest sample."""
     a, b = pair
     w, r = link(a, b, QOS1, QOS1)
-    assert wait_until(lambda: w.get_publication_matched_status().current_count == 1)
+    assert wait_until(lambda: publication_matched(w) == 1)
     for k in range(50):
         w.write(state(0, seq=k + 1, stamp=float(k)))
     time.sleep(0.3)  # the slow reader
@@ -109,13 +116,13 @@ def test_reliable_reader_best_effort_writer_is_incompatible(pair) -> None:
     """A reliable reader and a best-effort writer raise the incompatible-QoS event and exchange nothing."""
     a, b = pair
     w, r = link(a, b, QOS1, QOS2)
-    assert wait_until(lambda: r.get_requested_incompatible_qos_status().total_count >= 1)
-    assert wait_until(lambda: w.get_offered_incompatible_qos_status().total_count >= 1)
+    assert wait_until(lambda: requested_incompatible_qos(r)[0] >= 1)
+    assert wait_until(lambda: offered_incompatible_qos(w) >= 1)
     for k in range(20):
         w.write(state(0, seq=k + 1))
     time.sleep(0.3)
     assert r.take(N=100) == []
-    assert r.get_subscription_matched_status().current_count == 0
+    assert subscription_matched(r) == 0
 
 
 def test_deadline_first_miss_between_d_and_2d(pair) -> None:
@@ -124,15 +131,15 @@ def test_deadline_first_miss_between_d_and_2d(pair) -> None:
     d = 0.2
     prof = QosProfile(reliability="reliable", history="keep_last", depth=1, deadline=d)
     w, r = link(a, b, prof, prof)
-    assert wait_until(lambda: w.get_publication_matched_status().current_count == 1)
+    assert wait_until(lambda: publication_matched(w) == 1)
     for k in range(10):
         if k:
             time.sleep(d / 4)
         w.write(state(0, seq=k + 1))
     last = time.monotonic()
-    base = r.get_requested_deadline_missed_status().total_count
+    base = requested_deadline_missed(r)
     assert base == 0  # samples came every D/4: no miss yet
-    assert wait_until(lambda: r.get_requested_deadline_missed_status().total_count > base,
+    assert wait_until(lambda: requested_deadline_missed(r) > base,
                       timeout=3 * d, step=0.002)
     elapsed = time.monotonic() - last
     assert d * 0.95 <= elapsed <= 2 * d
@@ -194,7 +201,7 @@ def test_bad_samples_rejected_and_counted(transport, reason: str) -> None:
     hostile = participant(domain_id)
     w = DataWriter(hostile, Topic(hostile, VEHICLE_STATE_TOPIC, VehicleState, qos=QOS2.to_qos()),
                    qos=QOS2.to_qos())
-    assert wait_until(lambda: w.get_publication_matched_status().current_count >= 3)
+    assert wait_until(lambda: publication_matched(w) >= 3)
     tr.exchange(_snapshot(4, 0.0))  # every vehicle id now belongs to its own writer
     if reason == "sequence_backwards":
         bad = state(0, seq=1, stamp=0.0, position=[99.0, 99.0, 99.0])

@@ -33,6 +33,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from ddsutil import in_private_netns, netns_ok
 
 HERE = Path(__file__).resolve().parent
 INTEROP = HERE / "interop"
@@ -85,21 +86,12 @@ def _awkward_samples() -> list[tuple]:
     return out
 
 
-def _netns_ok() -> bool:
-    """Root with a working ``unshare -n`` (and ``ip``): tests then get a namespace each."""
-    if os.geteuid() != 0 or not shutil.which("unshare") or not shutil.which("ip"):
-        return False
-    p = subprocess.run(["unshare", "-n", "sh", "-c", "ip link set lo up"], capture_output=True,
-                       timeout=20)
-    return p.returncode == 0
-
-
 def _run_driver(args: list[str], timeout: float) -> dict:
     """Run this file as a driver (inside a fresh ``unshare -n`` when possible); its result."""
     cmd = [sys.executable, str(Path(__file__).resolve()), *args]
-    netns = _netns_ok()
+    netns = netns_ok()
     if netns:
-        cmd = ["unshare", "-n", "sh", "-c", 'ip link set lo up && exec "$0" "$@"', *cmd]
+        cmd = in_private_netns(cmd)
     # its own process group, so a hung run takes the peer and the agents with it
     p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                          env=_child_env(), start_new_session=True)

@@ -234,22 +234,16 @@ def test_unauthorised_participants_are_refused(pki: Path, other_pki: Path, case:
         assert other["received"] == {}, f"{case}: it heard {other['received']}"
 
 
-def _netns_ok() -> bool:
-    if os.geteuid() != 0 or not shutil.which("unshare") or not shutil.which("ip"):
-        return False
-    p = subprocess.run(["unshare", "-n", "sh", "-c", "ip link set lo up"], capture_output=True,
-                       timeout=20, check=False)
-    return p.returncode == 0
-
-
 @needs_security
 @pytest.mark.parametrize("security", ["dds-security", "none"])
 def test_no_plaintext_state_on_the_wire(pki: Path, security: str) -> None:
     """A capture of lo in a private namespace: the marker's bytes only without DDS Security."""
-    if not _netns_ok():
+    from ddsutil import in_private_netns, netns_ok
+
+    if not netns_ok():
         pytest.skip("needs root and 'unshare -n' for a private network namespace to capture in")
-    cmd = ["unshare", "-n", "sh", "-c", 'ip link set lo up && exec "$0" "$@"', sys.executable,
-           str(Path(__file__).resolve()), "capture", str(pki) if security != "none" else "-"]
+    cmd = in_private_netns([sys.executable, str(Path(__file__).resolve()), "capture",
+                            str(pki) if security != "none" else "-"])
     p = subprocess.run(cmd, capture_output=True, text=True, timeout=90, check=False,
                        env={**os.environ, "PYTHONPATH": str(HERE)})
     lines = [ln for ln in p.stdout.splitlines() if ln.startswith(RESULT)]

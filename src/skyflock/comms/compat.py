@@ -68,6 +68,16 @@ def requested_incompatible_qos(reader: Any) -> tuple[int, int]:
     return int(st.total_count), int(st.last_policy_id)
 
 
+def offered_incompatible_qos(writer: Any) -> int:
+    """How many readers this writer found incompatible."""
+    return int(_status(writer, "offered_incompatible_qos").total_count)
+
+
+def requested_deadline_missed(reader: Any) -> int:
+    """How many deadlines this reader has missed."""
+    return int(_status(reader, "requested_deadline_missed").total_count)
+
+
 def instance_handle(entity: Any) -> int:
     """The entity's instance handle, unsigned, as samples' ``publication_handle`` carries it."""
     try:
