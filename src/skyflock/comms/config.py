@@ -70,3 +70,12 @@ def loss_internal(fraction: float) -> str:
     """Cyclone's own packet-drop test option: each outgoing packet lost with this probability."""
     permille = int(round(1000 * fraction))
     return f"<Test><XmitLossiness>{permille}</XmitLossiness></Test>" if permille else ""
+
+
+# A reliable writer blocks (up to max_blocking_time) once its unacknowledged data reaches
+# the writer-history high watermark, which Cyclone starts at 30 kB (WhcHighInit) and adapts
+# up to 500 kB (WhcHigh). With 10 % packet loss, agents' qos2 writes then timed out (15 to
+# 18 per 20 s run of paper-fig6); with 2 MB fixed (10,000 VehicleState samples) none did.
+WRITER_CACHE = ("<Watermarks><WhcHigh>2MB</WhcHigh><WhcHighInit>2MB</WhcHighInit>"
+                "<WhcAdaptive>false</WhcAdaptive></Watermarks>")
+

@@ -14,7 +14,7 @@ from cyclonedds.pub import DataWriter
 from cyclonedds.sub import DataReader
 from cyclonedds.topic import Topic
 
-from ..comms.config import cyclone_xml, loss_internal
+from ..comms.config import WRITER_CACHE, cyclone_xml, loss_internal
 from ..comms.dds import close
 from ..comms.messages import (
     FORMATION_CONFIG_TOPIC,
@@ -88,7 +88,7 @@ class VehicleEndpoint:
                  security: str = "") -> None:
         self.domain = Domain(domain_id, xml or cyclone_xml(
             tag, interface, peers=peers, max_participants=max_participants,
-            extra_internal=loss_internal(xmit_loss), security=security))
+            extra_internal=WRITER_CACHE + loss_internal(xmit_loss), security=security))
         self.participant = DomainParticipant(domain_id)
         qos = profile.to_qos()
         topic = Topic(self.participant, VEHICLE_STATE_TOPIC, VehicleState, qos=qos)
