@@ -29,17 +29,8 @@ Equivalent IDL, which any DDS vendor's tools accept::
       };
       @final struct LeaderState {  // topic skyflock_leader_state, EXCLUSIVE ownership
         @key int32 swarm_id;       // one instance per swarm: the leader and backups compete for it
-        int32 vehicle_id;          // who flies the leader role in this sample
         int32 strength;            // the writer's ownership strength (leader highest)
-        uint32 seq;                // then the VehicleState fields
-        double stamp;
-        double position[3];
-        double velocity[3];
-        double acceleration[3];
-        double attitude[3];
-        double rates[3];
-        int8 role;                 // 0: leading, 1: standing by (a backup still following)
-        int8 mode;
+        VehicleState state;        // the writer's state; role 0: leading, 1: standing by
       };
       @final struct SwarmState {   // topic skyflock_swarm_state: M vehicles in one sample
         @key int32 swarm_id;       // one instance per publishing swarm (or process)
@@ -113,17 +104,8 @@ class FormationConfig(IdlStruct, typename="skyflock::FormationConfig"):
 class LeaderState(IdlStruct, typename="skyflock::LeaderState"):
     swarm_id: t.int32
     annotate.key("swarm_id")
-    vehicle_id: t.int32
     strength: t.int32
-    seq: t.uint32
-    stamp: t.float64
-    position: t.array[t.float64, 3]
-    velocity: t.array[t.float64, 3]
-    acceleration: t.array[t.float64, 3]
-    attitude: t.array[t.float64, 3]
-    rates: t.array[t.float64, 3]
-    role: t.int8
-    mode: t.int8
+    state: VehicleState
 
 
 @dataclass

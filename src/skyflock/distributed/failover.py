@@ -23,7 +23,7 @@ import numpy as np
 
 from ..comms.channel import DelayChannel
 from ..comms.dds import LinkStats
-from ..comms.messages import LeaderState
+from ..comms.messages import LeaderState, VehicleState
 from ..comms.validate import SampleValidator, ValidationLimits
 from ..dynamics import EULER, POS, RATES, VEL
 from ..scenarios.model import Scenario
@@ -76,10 +76,10 @@ class LeaderLink:
 
         st = state[0]
         try:
-            self.ep.leader_writer.write(LeaderState(
-                0, self.vid, self.strength, self.seq + 1, now, st[POS].tolist(), st[VEL].tolist(),
+            self.ep.leader_writer.write(LeaderState(0, self.strength, VehicleState(
+                self.vid, self.seq + 1, now, st[POS].tolist(), st[VEL].tolist(),
                 a_des[0].tolist(), st[EULER].tolist(), st[RATES].tolist(), 0 if leading else 1,
-                mode))
+                mode)))
         except DDSException as exc:
             if exc.code != DDSException.DDS_RETCODE_TIMEOUT:
                 raise
@@ -94,10 +94,11 @@ class LeaderLink:
         for smp in self.ep.leader_reader.take(N=4096):
             if not smp.sample_info.valid_data:
                 continue
-            if self.validator.check(smp, now, smp.sample_info.publication_handle) is not None:
+            st = smp.state
+            if self.validator.check(st, now, smp.sample_info.publication_handle) is not None:
                 continue
-            sample = (smp.vehicle_id, smp.strength, smp.seq, smp.stamp,
-                      (*smp.position, *smp.velocity, *smp.acceleration))
+            sample = (st.vehicle_id, smp.strength, st.seq, st.stamp,
+                      (*st.position, *st.velocity, *st.acceleration))
             if self.channel.active:
                 self.channel.push(now, sample)
             else:
