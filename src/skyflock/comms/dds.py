@@ -55,19 +55,20 @@ class LinkStats:
 
     received: int = 0
     lost: int = 0  # from gaps in the sequence numbers
-    deadline_misses: int = 0  # gaps between received stamps longer than the deadline
+    deadline_misses: int = 0  # gaps between two arrivals longer than the deadline (DDS's sense)
     ages: AgeHistogram = field(default_factory=AgeHistogram)  # bounded, however long the run
     last_seq: int | None = None
-    last_stamp: float | None = None
+    last_arrival: float | None = None
 
     def record(self, seq: int, stamp: float, now: float, deadline: float = math.inf,
                keep_age: bool = True) -> None:
         """Account for one accepted sample: gaps, deadline, age."""
         if self.last_seq is not None and seq > self.last_seq + 1:
             self.lost += seq - self.last_seq - 1
-        if self.last_stamp is not None and math.isfinite(deadline) and stamp - self.last_stamp > deadline:
+        if (self.last_arrival is not None and math.isfinite(deadline)
+                and now - self.last_arrival > deadline):
             self.deadline_misses += 1
-        self.last_seq, self.last_stamp = seq, stamp
+        self.last_seq, self.last_arrival = seq, now
         self.received += 1
         if keep_age:
             self.ages.add(now - stamp)

@@ -28,12 +28,13 @@ from cyclonedds.core import DDSException
 from ..comms.config import load_xml
 from ..comms.contracts import SwarmView
 from ..comms.channel import DelayChannel
+from ..comms.codec import encode_vehicle_state, take_vehicle_states, write_vehicle_state
 from ..comms.dds import LinkStats
-from ..comms.messages import FormationConfig, VehicleState
+from ..comms.messages import FormationConfig
 from ..comms.qos import PROFILES
 from ..comms.validate import SampleValidator, ValidationLimits
 from ..control import lyapunov_value
-from ..dynamics import EULER, POS, RATES, VEL
+from ..dynamics import EULER, POS
 from ..dynamics.rotations import wrap_angle
 from ..formation import FormationParams
 from ..scenarios.model import Scenario
@@ -170,15 +171,15 @@ class Agent:
             time.sleep(min(dt, 0.05))
 
     def _publish(self, now: float) -> None:
-        st = self.state[0]
-        sample = VehicleState(
-            self.vid, self.seq + 1, now, st[POS].tolist(), st[VEL].tolist(), self.a_des[0].tolist(),
-            st[EULER].tolist(), st[RATES].tolist(), 0 if self.leading else 1, int(self.mode))
+        st = self.state[0].tolist()
+        sample = encode_vehicle_state(  # = VehicleState(...) serialized, without the Python walk
+            self.vid, self.seq + 1, now, st[0:3], st[3:6], self.a_des[0].tolist(), st[6:9],
+            st[9:12], 0 if self.leading else 1, int(self.mode))
         if self.leader_link is not None and not self.leader_link.publish(
                 now, self.state, self.a_des, self.leading, int(self.mode)):
             self.write_timeouts += 1
         try:
-            self.ep.writer.write(sample)
+            write_vehicle_state(self.ep.writer, sample)
         except DDSException as exc:
             # RELIABLE + KEEP_ALL blocks up to max_blocking_time when readers lag, then gives
             # up on this sample: count it and fly on (the next tick publishes a newer state)
@@ -197,7 +198,7 @@ class Agent:
             self.events[ev.kind] += 1
         if self.ep.reader is None:
             return None
-        for smp in self.ep.reader.take(N=4096):
+        for smp in take_vehicle_states(self.ep.reader, 4096):
             if not smp.sample_info.valid_data:  # dispose/unregister notices carry no state
                 self.events["instance_" + _instance_state(smp)] += 1
                 continue

@@ -35,7 +35,7 @@ COLUMNS = (
     "qos", "loss", "seed", "injector", "measured_packet_loss", "delivered_fraction",
     "sample_age_p50", "sample_age_p99", "deadline_misses", "formation_radius_error_final",
     "min_follower_separation", "failsafe_time", "followers_lost_leader", "followers_in_failsafe",
-    "stale_formation_ticks", "write_timeouts", "converged", "exit_status",
+    "stale_formation_ticks", "write_timeouts", "late_tick_fraction", "converged", "exit_status",
 )
 
 
@@ -130,6 +130,8 @@ def row(s, m: dict, rec, qos: str, loss: float, seed: int, injector: str,
         "followers_in_failsafe": int(np.count_nonzero(in_failsafe & lost_leader)),
         "stale_formation_ticks": int(np.count_nonzero(alive & ~fresh & flying_formation)),
         "write_timeouts": c.get("write_timeouts", 0),
+        # ticks that began more than one period late (CPU contention, not the network)
+        "late_tick_fraction": c["late_ticks"] / max(1, s.vehicles * len(rec.times)),
         "converged": bool(m["converged"]), "exit_status": m["exit_status"],
         "separation_floor": SEPARATION_FRACTION * s.formation.spacing,
     }
