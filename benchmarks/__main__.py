@@ -73,9 +73,12 @@ def run(quick: bool, out: Path, only: tuple[str, ...] = SECTIONS) -> dict:
     if "launch" in only:
         from .launchbench import launch_rows
 
-        r, x = launch_rows(quick, out.parent)
-        rows += r
-        raw["launch"] = x
+        try:
+            r, x = launch_rows(quick, out.parent)
+            rows += r
+            raw["launch"] = x
+        except (RuntimeError, OSError, KeyError, ValueError) as exc:
+            skipped.append(Skipped("skyflock launch, 16 agents", f"failed: {exc}"))
     doc = {
         "command": "python -m benchmarks" + (" --quick" if quick else ""), "quick": quick,
         "machine": machine(), "physics_rate_hz": 1000.0, "outer_rate_hz": 100.0,

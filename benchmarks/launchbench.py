@@ -29,7 +29,11 @@ def launch_rows(quick: bool, out: Path) -> tuple[list[Row], dict]:
            "--no-plots"]
     for o in QUICK if quick else []:
         cmd += ["--set", o]
-    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
+    proc = subprocess.run(cmd, check=False, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                          text=True)
+    if not (run_dir / "metrics.json").exists():
+        raise RuntimeError(f"skyflock launch wrote no metrics (exit {proc.returncode}): "
+                           f"{proc.stderr.strip()[-300:]}")
     m = json.loads((run_dir / "metrics.json").read_text())
     comm, sc = m["comms"], m["scenario"]
     agents, duration = sc["followers"] + 1, float(sc["duration"])
@@ -39,6 +43,8 @@ def launch_rows(quick: bool, out: Path) -> tuple[list[Row], dict]:
     cpu_share = sum(cpu) / len(cpu) / duration if cpu else float("nan")
     misses = int(comm["deadline_misses"])
     raw = {"agents": agents, "duration": duration, "exit_status": m["exit_status"],
+           "launch_exit_code": proc.returncode, "simulated_time": m.get("simulated_time"),
+           "agents_reporting_cpu": len(cpu), "agent_exit_codes": comm.get("agent_exit_codes"),
            "deadline_misses": misses, "dds_events": comm.get("dds_events", {}),
            "late_ticks": comm["late_ticks"], "cpu_time": comm["cpu_time"],
            "sample_age_p99": comm["sample_age_p99"], "delivered_fraction": comm["delivered_fraction"],
@@ -49,8 +55,13 @@ def launch_rows(quick: bool, out: Path) -> tuple[list[Row], dict]:
             "gaps > 20 ms", "samples expected", expected, "== 0", check(misses, "<=", 0)),
         Row(f"launch, {agents} agents: late ticks (all agents)", comm["late_ticks"], "ticks",
             "ticks flown", agents * duration / period),
-        Row(f"launch, {agents} agents: CPU per agent", cpu_share, "of one core", "one core", 1.0),
         Row(f"launch, {agents} agents: sample age p99", 1e3 * comm["sample_age_p99"], "ms",
             "control period", 1e3 * period, "", None),
+        Row(f"launch, {agents} agents: agents that flew to the end (exit 0)",
+            sum(1 for c in (comm.get("agent_exit_codes") or {}).values() if c == 0), "agents",
+            "agents launched", agents),
     ]
+    if cpu:  # agents the launcher had to kill report no CPU time
+        rows.insert(2, Row(f"launch, {agents} agents: CPU per agent ({len(cpu)} of {agents} "
+                           "reported)", cpu_share, "of one core", "one core", 1.0))
     return rows, raw
