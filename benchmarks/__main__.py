@@ -37,6 +37,7 @@ def run(quick: bool, out: Path, only: tuple[str, ...] = SECTIONS) -> dict:
     skipped: list[Skipped] = []
     raw: dict = {}
     t0 = time.perf_counter()
+    host = machine()  # load average before the benchmark adds its own
     raw["compiled_code_load_s"] = simbench.warm_up()
     paper_vps = None
     if "sim" in only:
@@ -81,7 +82,7 @@ def run(quick: bool, out: Path, only: tuple[str, ...] = SECTIONS) -> dict:
             skipped.append(Skipped("skyflock launch, 16 agents", f"failed: {exc}"))
     doc = {
         "command": "python -m benchmarks" + (" --quick" if quick else ""), "quick": quick,
-        "machine": machine(), "physics_rate_hz": 1000.0, "outer_rate_hz": 100.0,
+        "machine": host, "physics_rate_hz": 1000.0, "outer_rate_hz": 100.0,
         "benchmark_wall_s": time.perf_counter() - t0,
         "rows": [r.to_json() for r in rows],
         "skipped": [{"name": s.name, "reason": s.reason} for s in skipped], "raw": raw,
