@@ -47,6 +47,8 @@ def build_parser() -> argparse.ArgumentParser:
     a.add_argument("--interface", default="lo", help="network interface (default lo: this machine only)")
     a.add_argument("--peers", default=None, metavar="ADDR,...",
                    help="unicast discovery peers (default on lo: 127.0.0.1; elsewhere multicast)")
+    a.add_argument("--start-when-ready", action="store_true",
+                   help="mark OUT/vehicle-ID.ready, then start at the time OUT/start.json gives")
     a.add_argument("--join", action="store_true",
                    help="a restart: join the running swarm at the current tick")
     la = sub.add_parser("launch", help="run the leader and every follower as separate processes")
@@ -159,8 +161,8 @@ def _agent(args: argparse.Namespace) -> int:
         scenario = load(args.scenario, args.overrides)
         peers = None if args.peers is None else tuple(p for p in args.peers.split(",") if p)
         status = run_agent(scenario, args.id, args.tag, args.start_at, args.out, args.interface,
-                           peers, args.join)
-    except (ScenarioError, TransportError, ValueError) as exc:
+                           peers, args.join, args.start_when_ready)
+    except (ScenarioError, TransportError, ValueError, TimeoutError) as exc:
         return _fail(str(exc))
     except DDSException as exc:  # e.g. DDS Security refusing a certificate or a permission
         return _fail(f"vehicle {args.id}: dds: {exc}")

@@ -53,7 +53,7 @@ CONFIG_WAIT = 10.0  # [s] a follower waits this long for the leader's FormationC
 class Agent:
     def __init__(self, s: Scenario, vid: int, tag: str | None, start_at: float, out: Path,
                  interface: str = "lo", peers: tuple[str, ...] | None = None,
-                 join: bool = False) -> None:
+                 join: bool = False, wait_start: bool = False) -> None:
         if not 0 <= vid <= s.followers:
             raise ValueError(f"--id: must be an integer in [0, {s.followers}] (got {vid})")
         self.s, self.vid, self.out = s, vid, out
@@ -97,6 +97,7 @@ class Agent:
         self.a_des = np.zeros((1, 3))
         self.record_name = f"vehicle-{vid}"
         self.join = join
+        self.wait_start = wait_start  # start when the launcher says (after every agent is ready)
         self.tick_wall = 0.0
         self.leader_age = math.nan  # [s] age of the leader data used at the last tick
         self.leader_id = 0  # the vehicle whose state is the formation's centre
@@ -104,6 +105,16 @@ class Agent:
     # -- the loop --------------------------------------------------------------------------
     def run(self) -> str:
         s = self.s
+        if self.wait_start:
+            self.out.mkdir(parents=True, exist_ok=True)
+            (self.out / f"vehicle-{self.vid}.ready").touch()
+            start = self._await_start()
+            if start is None:
+                self.ep.close()
+                return "stopped before the start"
+            self.start_at = start
+            if self.leader_link is not None:
+                self.leader_link.stronger_heard = self.start_at
         if self.is_leader:
             f = s.formation
             self.ep.config_writer.write(FormationConfig(
@@ -162,6 +173,21 @@ class Agent:
         self._flush(status)
         self.ep.close()
         return status
+
+    def _await_start(self) -> float | None:
+        """The common start the launcher writes once every agent is ready."""
+        from .launch import READY_WAIT, START_FILE, START_MARGIN
+
+        f = self.out / START_FILE
+        end = time.time() + READY_WAIT + START_MARGIN + 5.0
+        while not self.stop and time.time() < end:
+            try:
+                return float(json.loads(f.read_text())["start_at"])
+            except (OSError, ValueError, KeyError):
+                time.sleep(0.01)
+        if self.stop:
+            return None
+        raise TimeoutError(f"vehicle {self.vid}: no common start in {f} (launcher gone?)")
 
     def _sleep_until(self, wall: float) -> None:
         while not self.stop:
@@ -334,15 +360,18 @@ def _instance_state(smp) -> str:
 
 def run_agent(s: Scenario, vid: int, tag: str | None, start_at: float | None, out: Path,
               interface: str = "lo", peers: tuple[str, ...] | None = None,
-              join: bool = False) -> str:
+              join: bool = False, wait_start: bool = False) -> str:
     """Fly vehicle ``vid`` until the scenario's duration or SIGTERM/SIGINT.
 
     ``peers``: unicast discovery addresses (one participant per host there).
     ``join``: a restart after the common start: start from the scenario's initial
     state at the current tick, recording into ``vehicle-K-fromT``.
+    ``wait_start``: say ready in ``out``, then start when the launcher writes the start.
     """
-    agent = Agent(s, vid, tag, start_at if start_at is not None else time.time() + 1.0, out,
-                  interface, peers, join)
+    if start_at is None and not wait_start:
+        start_at = time.time() + 1.0
+    agent = Agent(s, vid, tag, start_at if start_at is not None else math.nan, out,
+                  interface, peers, join, wait_start)
 
     def _stop(signum, frame) -> None:
         agent.stop = True

@@ -31,7 +31,9 @@ from ..scenarios.model import Scenario
 from ..sim.result import Result
 from .records import load_records, min_separation
 
-STARTUP = 4.0  # [s] from launch to the common start: imports, DDS discovery
+READY_WAIT = 120.0  # [s] at most this long for every agent to be ready (imports, JIT, DDS)
+START_MARGIN = 1.0  # [s] from the last agent ready to the common start: discovery
+START_FILE = "start.json"  # where the launcher writes the common start for the agents
 GRACE = 15.0  # [s] agents get this long to finish after their duration or a SIGTERM
 
 
@@ -44,11 +46,23 @@ class Action:
     kind: str  # "kill" (SIGKILL: no goodbye, no flush) | "start" (a new process, same id)
 
 
-def agent_command(source: str, overrides: Sequence[str], vid: int, tag: str, start_at: float,
+def warm_kernels(s: Scenario) -> None:
+    """Compile (or load) the Numba inner loop once here, so the agents find it in the cache:
+    otherwise each compiles it at once (about 7 s alone, far longer side by side)."""
+    from ..sim.setup import build_trajectory, initial_state
+    from ..sim.stepper import InnerLoop
+
+    st = initial_state(s, build_trajectory(s.leader))[:1].copy()
+    InnerLoop(s, st).run(st.copy(), 1)
+
+
+def agent_command(source: str, overrides: Sequence[str], vid: int, tag: str,
+                  start_at: float | None,
                   out: Path, interface: str, peers: Sequence[str] | None = None,
                   join: bool = False) -> list[str]:
     cmd = [sys.executable, "-m", "skyflock", "agent", source, "--id", str(vid), "--tag", tag,
-           "--start-at", f"{start_at:.6f}", "--out", str(out), "--interface", interface]
+           "--out", str(out), "--interface", interface]
+    cmd += ["--start-at", f"{start_at:.6f}"] if start_at is not None else ["--start-when-ready"]
     if peers is not None:
         cmd += ["--peers", ",".join(peers)]
     if join:
@@ -72,15 +86,13 @@ def launch(s: Scenario, source: str, overrides: Sequence[str], out: Path,
     """
     agents_dir = out / "agents"
     agents_dir.mkdir(parents=True, exist_ok=True)
-    for old in agents_dir.glob("vehicle-*"):  # records of an earlier launch into this folder
-        old.unlink()
+    for stale in [*agents_dir.glob("vehicle-*"), agents_dir / START_FILE]:
+        stale.unlink(missing_ok=True)  # records of an earlier launch into this folder
     if lab is not None and len(lab.hosts) < s.vehicles:
         raise ValueError(f"lab: {len(lab.hosts)} hosts for {s.vehicles} vehicles")
+    warm_kernels(s)
     tag = new_tag()
-    start_at = time.time() + STARTUP + 0.1 * s.vehicles
-    (out / "launch.json").write_text(json.dumps(
-        {"tag": tag, "domain_id": s.dds.domain_id, "start_at": start_at, "vehicles": s.vehicles,
-         "interface": interface, "netns": [h.netns for h in lab.hosts] if lab else None}))
+    start_at: float | None = None  # set once every agent is ready
     procs: dict[int, subprocess.Popen] = {}
     history: list[subprocess.Popen] = []
     logs = []
@@ -99,8 +111,6 @@ def launch(s: Scenario, source: str, overrides: Sequence[str], out: Path,
                                       stdin=subprocess.DEVNULL)
         history.append(procs[vid])
 
-    for vid in range(s.vehicles):
-        start(vid)
     interrupted = []
 
     def _forward(signum, frame) -> None:
@@ -114,6 +124,25 @@ def launch(s: Scenario, source: str, overrides: Sequence[str], out: Path,
     pending = sorted(actions, key=lambda a: a.at)
     done: list[dict] = []
     try:
+        for vid in range(s.vehicles):
+            start(vid)
+        # the common start: once every agent has its participant and compiled loop (or one
+        # has died, or READY_WAIT passed), with START_MARGIN for discovery to finish
+        ready_by = time.time() + READY_WAIT
+        while time.time() < ready_by and not interrupted:
+            if all((agents_dir / f"vehicle-{v}.ready").exists() for v in range(s.vehicles)):
+                break
+            if any(p.poll() is not None for p in procs.values()):
+                break
+            time.sleep(0.02)
+        start_at = time.time() + START_MARGIN
+        tmp = agents_dir / "start.tmp"
+        tmp.write_text(json.dumps({"start_at": start_at}))
+        tmp.replace(agents_dir / START_FILE)
+        (out / "launch.json").write_text(json.dumps(
+            {"tag": tag, "domain_id": s.dds.domain_id, "start_at": start_at,
+             "vehicles": s.vehicles, "interface": interface,
+             "netns": [h.netns for h in lab.hosts] if lab else None}))
         deadline = start_at + s.duration + GRACE
         while pending or any(p.poll() is None for p in procs.values()):
             now = time.time()
