@@ -135,3 +135,48 @@ def test_grid_tables_are_powers_of_two() -> None:
         size = table_size(m)
         assert size >= 2 * m and size & (size - 1) == 0
     assert math.log2(table_size(10_001)) == 15
+
+
+@pytest.mark.parametrize("over", [
+    [], ["formation.plane='3d'", "formation.damping_mode='relative'", "failsafe.action='land'"],
+], ids=["plane-absolute-hold", "3d-relative-land"])
+def test_compiled_follower_law_and_thrust_equal_reference(over: list[str]) -> None:
+    """follower_acceleration / InnerLoop.set_acceleration (compiled) = their NumPy forms, for
+    shared, square per-receiver and one-agent (1, F, 3) peer pictures with unknown entries."""
+    from skyflock.comms.contracts import SwarmView
+    from skyflock.sim.stepper import (
+        FollowerGuard,
+        InnerLoop,
+        follower_acceleration,
+        follower_acceleration_reference,
+    )
+
+    s = load("paper-fig3", ["followers=5", *over])
+    rng = np.random.default_rng(11)
+    for trial in range(30):
+        f = 1 if trial % 3 == 2 else 5  # shared (5, 3), square (5, 5, 3), one agent (1, 5, 3)
+        fstate = rng.normal(size=(f, 12)) * [2, 2, 1, 1, 1, 1, 0.2, 0.2, 1, 1, 1, 1]
+        age = rng.choice([0.0, 0.05, 0.5, np.inf], size=f)
+        lead = rng.normal(size=(f, 9))
+        lead[age == np.inf] = np.nan
+        if trial % 3 == 0:
+            peers = fstate[:, 0:3] + rng.normal(scale=0.01, size=(5, 3))
+        else:
+            peers = rng.normal(size=(f, 5, 3)) * 1.2
+            peers[rng.uniform(size=(f, 5)) < 0.2] = np.nan
+        if f == 1:
+            peers[0, 2] = np.nan  # the agent's own entry
+        view = SwarmView(lead[:, 0:3], lead[:, 3:6], lead[:, 6:9], age, age <= 0.0, peers)
+        guards = [FollowerGuard(f), FollowerGuard(f)]
+        for g in guards:
+            g.update(s, fstate[:, 0:3], age, 0.01)
+        a = follower_acceleration(s, fstate, view, guards[0])
+        b = follower_acceleration_reference(s, fstate, view, guards[1])
+        assert_allclose(a, b, rtol=1e-12, atol=1e-12)
+        x = np.vstack([fstate, fstate])
+        fast_il, ref_il = InnerLoop(s, x, fast=True), InnerLoop(s, x, fast=False)
+        acc = rng.normal(size=(len(x), 3)) * 4.0
+        fast_il.set_acceleration(x, acc)
+        ref_il.set_acceleration(x, acc)
+        assert_allclose(fast_il.thrust, ref_il.thrust, rtol=1e-12, atol=1e-12)
+        assert_allclose(fast_il.euler_des, ref_il.euler_des, rtol=0, atol=1e-12)

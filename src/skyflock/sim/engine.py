@@ -33,7 +33,7 @@ from .kernel import HAVE_NUMBA
 from .modes import Mode
 from .result import Result, close_transport, comm_summary
 from .setup import build_trajectory, initial_state, step_counts
-from .stepper import FollowerGuard, InnerLoop, follower_acceleration, leader_acceleration
+from .stepper import FollowerGuard, InnerLoop, follower_acceleration_reference, leader_acceleration
 from .tick_kernel import POSITION_LIMIT
 from .transports import make_transport
 
@@ -115,7 +115,7 @@ def simulate(
                 a_des = np.empty((n, 3))
                 a_des[0] = leader_acceleration(s, state[:1], ref)[0]
                 modes[1:] = guard.update(s, state[1:, POS], view.leader_age, 1.0 / s.control.outer_rate)
-                a_des[1:] = follower_acceleration(s, state[1:], view, guard)
+                a_des[1:] = follower_acceleration_reference(s, state[1:], view, guard)
                 inner.set_acceleration(state, a_des)
                 if nf > 1:
                     min_sep = min(min_sep, min_pairwise_distance(state[1:, POS]))

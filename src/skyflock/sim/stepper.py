@@ -68,7 +68,40 @@ class FollowerGuard:
 
 
 def follower_acceleration(s: Scenario, fstate: Array, view: SwarmView, guard: FollowerGuard) -> Array:
-    """Eq. (27) for followers in formation, PD to the held point for those in failsafe."""
+    """Eq. (27) for followers in formation, PD to the held point for those in failsafe.
+
+    Runs the compiled law (``sim/outer_kernel.py``) when Numba is there, else
+    :func:`follower_acceleration_reference`; the tests check they agree.
+    """
+    from .kernel import HAVE_NUMBA
+
+    if not HAVE_NUMBA:
+        return follower_acceleration_reference(s, fstate, view, guard)
+    from .neighbours import repulsion_per_receiver
+    from .outer_kernel import O_KA, O_KDIM, O_SPACING, follower_law, outer_params
+
+    prm = outer_params(s, s.l1.adaptation_rate)
+    f = fstate.shape[0]
+    pos = np.ascontiguousarray(fstate[:, 0:3], dtype=float)
+    peers = np.asarray(view.peer_position, dtype=float)
+    if peers.ndim == 2:  # one picture shared by all: row i is follower i itself
+        peers = np.broadcast_to(peers[None], (f, *peers.shape))
+    rep = np.empty((f, 3))
+    repulsion_per_receiver(pos, np.ascontiguousarray(peers), prm[O_SPACING], prm[O_KA],
+                           int(prm[O_KDIM]), rep)
+    state = np.empty((f + 1, 12))  # the law indexes followers from row 1
+    state[1:] = fstate
+    a_des = np.empty((f + 1, 3))
+    follower_law(prm, state, *(np.ascontiguousarray(a, dtype=float) for a in (
+        view.leader_position, view.leader_velocity, view.leader_acceleration)),
+        rep, np.ascontiguousarray(guard.lost), np.ascontiguousarray(guard.hold_pos), a_des)
+    return a_des[1:]
+
+
+def follower_acceleration_reference(
+    s: Scenario, fstate: Array, view: SwarmView, guard: FollowerGuard,
+) -> Array:
+    """The readable NumPy form of :func:`follower_acceleration`."""
     fpos, fvel = fstate[:, 0:3], fstate[:, 3:6]
     lost = guard.lost
     lp = np.where(lost[:, None], fpos, view.leader_position)
@@ -135,14 +168,26 @@ class InnerLoop:
 
         self.fast = fast and HAVE_NUMBA
         if self.fast:
+            from .outer_kernel import outer_params
+
             self._prm, self._mats, self._mix, self._mixinv = self._kernel_params()
+            self._outer = outer_params(s, s.l1.adaptation_rate)
 
     @property
     def is_l1(self) -> bool:
         return isinstance(self.ctrl, L1RateController)
 
     def set_acceleration(self, state: Array, a_des: Array) -> None:
-        """New outer-loop command: thrust and desired attitude for a desired acceleration."""
+        """New outer-loop command: thrust and desired attitude for a desired acceleration
+        (compiled with ``fast``, ``control.cascade.thrust_and_attitude`` otherwise)."""
+        if self.fast:
+            from .outer_kernel import thrust_attitude
+
+            thrust, euler_des = np.empty(len(state)), np.empty((len(state), 3))
+            thrust_attitude(self._outer, np.ascontiguousarray(state, dtype=float),
+                            np.ascontiguousarray(a_des, dtype=float), self.yaw, thrust, euler_des)
+            self.thrust, self.euler_des = thrust, euler_des
+            return
         self.thrust, self.euler_des = thrust_and_attitude(
             a_des, self.yaw, state[:, VEL], state[:, EULER], self.s.vehicle, self.s.control
         )
