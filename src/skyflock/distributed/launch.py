@@ -49,11 +49,20 @@ class Action:
 def warm_kernels(s: Scenario) -> None:
     """Compile (or load) the Numba inner loop once here, so the agents find it in the cache:
     otherwise each compiles it at once (about 7 s alone, far longer side by side)."""
+    from ..comms.contracts import SwarmView
     from ..sim.setup import build_trajectory, initial_state
-    from ..sim.stepper import InnerLoop
+    from ..sim.stepper import FollowerGuard, InnerLoop, follower_acceleration
 
-    st = initial_state(s, build_trajectory(s.leader))[:1].copy()
-    InnerLoop(s, st).run(st.copy(), 1)
+    full = initial_state(s, build_trajectory(s.leader))
+    st = full[1:2].copy()
+    inner = InnerLoop(s, st)
+    guard = FollowerGuard(1)
+    view = SwarmView(leader_position=full[None, 0, 0:3], leader_velocity=np.zeros((1, 3)),
+                     leader_acceleration=np.zeros((1, 3)), leader_age=np.zeros(1),
+                     leader_fresh=np.ones(1, bool), peer_position=full[None, 1:, 0:3])
+    guard.update(s, st[:, 0:3], view.leader_age, 0.01)
+    inner.set_acceleration(st, follower_acceleration(s, st, view, guard))
+    inner.run(st.copy(), 1)
 
 
 def agent_command(source: str, overrides: Sequence[str], vid: int, tag: str,
