@@ -115,6 +115,7 @@ def test_loss_sweep_on_private_hosts(tmp_path: Path) -> None:
     assert float(q1_10["delivered_fraction"]) < 1.0  # best effort does lose samples
     _check_loss_rows(rows, 2.0)
     assert (out / "loss.md").read_text().count("\n") == 6
+    assert (out / "loss-summary.md").read_text().count("\n") == 6
     assert (out / "loss.png").stat().st_size > 10_000
 
 

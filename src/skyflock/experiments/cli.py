@@ -67,7 +67,7 @@ def _loss(args: argparse.Namespace, s) -> tuple[int, str | None]:
     except ValueError as exc:
         return 2, str(exc)
     print((out / "loss.md").read_text(), end="")
-    print(f"outputs in {out}/ (loss.csv, loss.md, loss.png, runs/)")
+    print(f"outputs in {out}/ (loss.csv, loss.md, loss-summary.md, loss.png, runs/)")
     return (0 if rows else 1), None
 
 

@@ -160,3 +160,32 @@ def write_tables(rows: Sequence[dict], out: Path) -> None:
     lines = ["| " + " | ".join(shown) + " |", "|" + "---|" * len(shown)]
     lines += ["| " + " | ".join(_fmt(r[k]) for k in shown) + " |" for r in rows]
     (out / "loss.md").write_text("\n".join(lines) + "\n")
+    (out / "loss-summary.md").write_text(summary_table(rows))
+
+
+def summary_table(rows: Sequence[dict]) -> str:
+    """One line per QoS x loss over the seeds: means, and the worst case where it matters."""
+    head = ("qos", "loss [%]", "runs", "measured loss", "delivered", "age p50 / p99 [ms]",
+            "failsafe [follower s]", "lost leader → in failsafe", "stale formation ticks",
+            "min separation [m]", "converged")
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for q in dict.fromkeys(r["qos"] for r in rows):
+        for loss in dict.fromkeys(r["loss"] for r in rows if r["qos"] == q):
+            g = [r for r in rows if r["qos"] == q and r["loss"] == loss]
+
+            def mean(k: str) -> float:
+                v = [r[k] for r in g if r[k] is not None and math.isfinite(r[k])]
+                return float(np.mean(v)) if v else math.nan
+
+            lines.append("| " + " | ".join((
+                q, f"{loss:g}", str(len(g)), f"{100 * mean('measured_packet_loss'):.1f} %",
+                f"{100 * mean('delivered_fraction'):.1f} %",
+                f"{1000 * mean('sample_age_p50'):.1f} / {1000 * mean('sample_age_p99'):.0f}",
+                f"{mean('failsafe_time'):.2f}",
+                f"{sum(r['followers_lost_leader'] for r in g)} → "
+                f"{sum(r['followers_in_failsafe'] for r in g)}",
+                str(max(r["stale_formation_ticks"] for r in g)),
+                f"{min(r['min_follower_separation'] for r in g):.2f}",
+                f"{sum(bool(r['converged']) for r in g)}/{len(g)}",
+            )) + " |")
+    return "\n".join(lines) + "\n"

@@ -17,13 +17,17 @@ def loss_figure(rows: Sequence[dict], path: Path) -> Path:
             ("failsafe_time", "failsafe time [follower s]"),
             ("min_follower_separation", "min follower separation [m]"))
     for q in sorted({r["qos"] for r in rows}):
-        mine = sorted((r for r in rows if r["qos"] == q), key=lambda r: r["loss"])
-        losses = np.array([r["loss"] for r in mine])
+        losses = sorted({r["loss"] for r in rows if r["qos"] == q})
         for ax, (k, label) in zip(axes, keys):
-            v = np.array([np.nan if r[k] is None else r[k] for r in mine], dtype=float)
-            ax.plot(losses, v, "o-", label=q)
+            per = [np.array([np.nan if r[k] is None else r[k] for r in rows
+                             if r["qos"] == q and r["loss"] == x], dtype=float) for x in losses]
+            mean = np.array([np.nanmean(v) if np.any(np.isfinite(v)) else np.nan for v in per])
+            lo = mean - np.array([np.nanmin(v) if np.any(np.isfinite(v)) else np.nan for v in per])
+            hi = np.array([np.nanmax(v) if np.any(np.isfinite(v)) else np.nan for v in per]) - mean
+            ax.errorbar(losses, mean, yerr=[lo, hi], fmt="o-", capsize=3, label=q)
             ax.set_xlabel("packet loss [%]")
             ax.set_ylabel(label)
+    fig.suptitle("mean over seeds, bars: min to max", fontsize=9)
     floor = rows[0].get("separation_floor")
     if floor is not None:
         axes[3].axhline(floor, color="r", ls="--", lw=1, label="0.9 L")
