@@ -139,3 +139,26 @@ def test_waypoints_pass_through_points_at_rest_at_ends():
     assert_allclose(WAYPOINTS.sample(-1.0)[0], [0.0, 0.0, 1.0], atol=1e-12)
     assert_allclose(WAYPOINTS.sample(20.0)[0], [-3.0, 0.0, 1.0], atol=1e-12)
     assert_allclose(WAYPOINTS.sample(-1.0)[2], 0.0, atol=0)
+
+
+def test_rejoin_starts_at_the_offset_and_ends_on_the_base_smoothly() -> None:
+    """A backup leader's reference: where it is at t0, on the leader's path after the
+    rejoin time, velocity and acceleration the derivatives of position."""
+    import numpy as np
+
+    from skyflock.trajectories.paths import Circle, Rejoin
+
+    base = Circle(center=(0.0, 0.0, 5.0), radius=10.0, period=60.0, start_angle=math.pi)
+    off = np.array([2.0, -3.0, 0.5])
+    r = Rejoin(base, off, t0=10.0, duration=2.0)
+    np.testing.assert_allclose(r.sample(10.0)[0], base.sample(10.0)[0] + off)
+    for t in (12.0, 15.0):
+        for a, b in zip(r.sample(t), base.sample(t)):
+            np.testing.assert_allclose(a, b, atol=1e-12)
+    h = 1e-5
+    for t in (10.3, 11.0, 11.7):
+        p0, v, a = r.sample(t)
+        np.testing.assert_allclose((r.sample(t + h)[0] - r.sample(t - h)[0]) / (2 * h), v, atol=1e-5)
+        np.testing.assert_allclose((r.sample(t + h)[1] - r.sample(t - h)[1]) / (2 * h), a, atol=1e-4)
+    kept = Rejoin(base, off, t0=10.0, duration=float("inf"))
+    np.testing.assert_allclose(kept.sample(30.0)[0], base.sample(30.0)[0] + off)

@@ -42,7 +42,7 @@ from ..security import vehicle_security
 from ..sim.modes import Mode
 from ..sim.setup import build_trajectory, initial_state
 from ..sim.stepper import FollowerGuard, InnerLoop, follower_acceleration, leader_acceleration
-from ..trajectories.paths import Shifted
+from ..trajectories.paths import Rejoin
 from .endpoint import VehicleEndpoint
 from .failover import LeaderLink, leader_topic
 
@@ -262,7 +262,7 @@ class Agent:
         """A backup becomes the leader (from where it is) or hands the role back."""
         if lead and not self.leading:
             p, _, _ = self.base_traj.sample(t)
-            self.traj = Shifted(self.base_traj, self.state[0, POS] - p)
+            self.traj = Rejoin(self.base_traj, self.state[0, POS] - p, t, self.s.failover.rejoin)
             self.mode = Mode.TRACK
         elif self.leading and not lead:
             self.traj = self.base_traj

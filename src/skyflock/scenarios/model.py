@@ -94,6 +94,8 @@ class FailoverParams:
 
     backups: tuple[int, ...] = ()  # follower ids, strongest first; () = no failover
     lease: float = 0.25  # [s] liveliness lease of the leader-state writers: death -> switch
+    rejoin: float = 2.0  # [s] a new leader moves onto the leader's trajectory in this time
+    #                      (minimum jerk, from where it is); inf: flies it shifted instead
 
 
 @dataclass(frozen=True)

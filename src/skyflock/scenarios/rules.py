@@ -291,6 +291,7 @@ RULES: dict[str, Any] = {
     # [failover]
     "failover.backups": Ids(),
     "failover.lease": Num(0.0, 60.0, lo_open=True),
+    "failover.rejoin": Num(0.0, allow_inf=True),
     # [output]
     "output.record_rate": Num(0.1, 100_000.0),
 }

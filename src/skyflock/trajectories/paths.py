@@ -137,13 +137,23 @@ class Waypoints:
 
 
 @dataclass(frozen=True)
-class Shifted:
-    """Another trajectory moved by a constant offset: a backup leader flies the leader's
-    path from where it took over."""
+class Rejoin:
+    """Another trajectory, entered from an offset: at ``t0`` the reference is ``offset``
+    away from ``base``; the offset shrinks to zero along a minimum-jerk profile over
+    ``duration`` seconds (``inf``: it is kept, the base path is flown shifted). A backup
+    leader takes over the leader's trajectory this way, from where it is."""
 
     base: Trajectory
-    offset: Array  # (3,) [m]
+    offset: Array  # (3,) [m] at t0
+    t0: float = 0.0  # [s]
+    duration: float = 2.0  # [s]
 
     def sample(self, t: float) -> Sample:
         p, v, a = self.base.sample(t)
-        return p + self.offset, v, a
+        if not math.isfinite(self.duration):
+            return p + self.offset, v, a
+        if self.duration <= 0.0:
+            return p, v, a
+        s, ds, dds = _min_jerk((t - self.t0) / self.duration)
+        d = self.duration
+        return p + (1.0 - s) * self.offset, v - ds / d * self.offset, a - dds / d**2 * self.offset
