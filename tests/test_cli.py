@@ -162,7 +162,9 @@ def test_progress_bar_on_a_terminal(tmp_path: Path) -> None:
 
     master, slave = pty.openpty()
     proc = subprocess.Popen(
-        [*CMD, "run", "paper-fig3", "--out", str(tmp_path / "o"), "--no-plots", "--set", "duration=90"],
+        # long enough in wall time for the bar's 2 s delay at a few hundred times real time
+        [*CMD, "run", "paper-fig3", "--out", str(tmp_path / "o"), "--no-plots", "--set", "duration=5000",
+         "--set", "output.record_rate=1"],
         stdout=subprocess.DEVNULL, stderr=slave, stdin=subprocess.DEVNULL,
     )
     os.close(slave)
