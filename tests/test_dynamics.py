@@ -2,10 +2,19 @@
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 from hypothesis import example, given
 from numpy.testing import assert_allclose
+from strategies import (
+    attitudes_and_rates,
+    euler_angles,
+    fast,
+    rotor_forces,
+    wrenches,
+)
 
 from skyflock.control.allocation import allocate
 from skyflock.dynamics import (
@@ -24,13 +33,6 @@ from skyflock.dynamics.rotations import (
     body_z_axis,
     euler_rates,
     rotation_matrix,
-)
-from strategies import (
-    attitudes_and_rates,
-    euler_angles,
-    fast,
-    rotor_forces,
-    wrenches,
 )
 
 P = QuadrotorParams()
@@ -261,14 +263,14 @@ def test_rk4_is_fourth_order_on_tumbling_vehicle():
 
     def run(dt):
         s = s0.copy()
-        for _ in range(int(round(t_end / dt))):
+        for _ in range(round(t_end / dt)):
             s = rk4_step(s, inputs, P, _inertia(1), dt)
         return s
 
     ref = run(t_end / 1600)
     errs = [np.max(np.abs(run(dt) - ref)) for dt in (0.04, 0.02, 0.01)]
     assert errs[-1] > 1e-9  # well above the reference's own error and round-off
-    for coarse, fine in zip(errs, errs[1:]):
+    for coarse, fine in itertools.pairwise(errs):
         assert 10.0 < coarse / fine < 22.0, errs
 
 

@@ -9,6 +9,7 @@ import pytest
 from hypothesis import assume, given
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose
+from strategies import fast, large_swarms, points, small_swarms
 
 from skyflock.formation.potentials import (
     DENSE_LIMIT,
@@ -22,7 +23,6 @@ from skyflock.formation.potentials import (
     repulsive_force,
     ring_fits,
 )
-from strategies import fast, large_swarms, points, small_swarms
 
 H = 1e-6  # central-difference step [m]
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -11,6 +12,7 @@ from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 from scipy.integrate import quad
 from scipy.linalg import expm
+from strategies import adaptation_runs, fast, projection_bounds, scaled_vector
 
 from skyflock.control.allocation import allocate
 from skyflock.control.analysis import (
@@ -29,7 +31,6 @@ from skyflock.control.l1 import (
 )
 from skyflock.control.projection import clip_to_ball, convex_bound, project
 from skyflock.dynamics import QuadrotorParams, RotorInputs, derivative, hover_state
-from strategies import adaptation_runs, fast, projection_bounds, scaled_vector
 
 QP = QuadrotorParams()
 INERTIA = QP.inertia
@@ -249,7 +250,7 @@ def test_lyapunov_value_formula():
 
 
 def _v_history(dt, t_end):
-    *_, vs = _closed_loop(dt, int(round(t_end / dt)), (0.5, -0.3, 0.2), (0.0, 0.0, 0.0),
+    *_, vs = _closed_loop(dt, round(t_end / dt), (0.5, -0.3, 0.2), (0.0, 0.0, 0.0),
                           record_v=True)
     return vs
 
@@ -326,12 +327,12 @@ def _l1_norm_quad(a, w):
     a, w = min(a, w), max(a, w)
     dl = w - a
     ts = 1.0 / a if dl == 0.0 else math.log1p(dl / a) / dl
-    f = lambda t: abs(float(_g(t, a, w)))  # noqa: E731
+    f = lambda t: abs(float(_g(t, a, w)))
     edges = [0.0, ts] + [ts + k / w for k in (1.0, 5.0, 20.0, 60.0)] + [
         ts + k / a for k in (1.0, 5.0, 20.0, 60.0)]
     edges = sorted(set(edges))
     return sum(quad(f, lo, hi, epsabs=0.0, epsrel=1e-12, limit=200)[0]
-               for lo, hi in zip(edges, edges[1:]))
+               for lo, hi in itertools.pairwise(edges))
 
 
 @pytest.mark.parametrize("a,w", [(100.0, 144.9), (100.0, 77.5), (1.0, 1.0), (3.0, 3.0),

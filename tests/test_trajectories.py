@@ -9,9 +9,9 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose
+from strategies import fast
 
 from skyflock.trajectories.paths import Circle, Hover, Line, Semicircle, Waypoints
-from strategies import fast
 
 H = 1e-5  # central-difference step [s]
 
@@ -157,7 +157,7 @@ def test_rejoin_starts_at_the_offset_and_ends_on_the_base_smoothly() -> None:
             np.testing.assert_allclose(a, b, atol=1e-12)
     h = 1e-5
     for t in (10.3, 11.0, 11.7):
-        p0, v, a = r.sample(t)
+        _, v, a = r.sample(t)
         np.testing.assert_allclose((r.sample(t + h)[0] - r.sample(t - h)[0]) / (2 * h), v, atol=1e-5)
         np.testing.assert_allclose((r.sample(t + h)[1] - r.sample(t - h)[1]) / (2 * h), a, atol=1e-4)
     kept = Rejoin(base, off, t0=10.0, duration=float("inf"))
