@@ -8,6 +8,7 @@ overrides applied) is written into each run's ``metrics.json`` under
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
@@ -94,8 +95,9 @@ class FailoverParams:
 
     backups: tuple[int, ...] = ()  # follower ids, strongest first; () = no failover
     lease: float = 0.25  # [s] liveliness lease of the leader-state writers: death -> switch
-    rejoin: float = 2.0  # [s] a new leader moves onto the leader's trajectory in this time
-    #                      (minimum jerk, from where it is); inf: flies it shifted instead
+    rejoin: float = math.inf  # [s] inf: a new leader flies the leader's trajectory shifted to
+    #                           where it took over; finite: it moves onto the path itself in
+    #                           that time (minimum jerk); see docs/faults.md for the trade-off
 
 
 @dataclass(frozen=True)
