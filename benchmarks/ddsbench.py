@@ -25,6 +25,7 @@ import sys
 import time
 
 import numpy as np
+from cyclonedds.core import DDSException
 from cyclonedds.domain import Domain, DomainParticipant
 from cyclonedds.pub import DataWriter
 from cyclonedds.topic import Topic
@@ -141,23 +142,23 @@ def throughput(kind: str, seconds: float) -> dict:
         while publication_matched(w) < 1 and time.monotonic() < end:
             time.sleep(0.01)
         state = np.random.default_rng(0).normal(size=(SWARM_BATCH, 12))
-        s, written, seq = _sample(), 0, 0
+        s, written, seq, timeouts = _sample(), 0, 0, 0
         t0 = time.perf_counter()
         while time.perf_counter() - t0 < seconds:
-            for _ in range(100 if kind != "swarm" else 1):
-                seq += 1
+            seq += 1
+            try:  # a reliable write blocks at the reader's pace, at most max_blocking_time
                 if kind == "swarm":
                     w.write(swarm_state(0, seq, 0.5, np.arange(SWARM_BATCH), state,
                                         np.zeros((SWARM_BATCH, 3)), np.ones(SWARM_BATCH),
                                         np.ones(SWARM_BATCH)))
-                    written += SWARM_BATCH
                 elif kind == "codec":
                     write_vehicle_state(w, encode_vehicle_state(1, seq, 0.5, *fields(s)[3:]))
-                    written += 1
                 else:
                     s.seq = seq
                     w.write(s)
-                    written += 1
+                written += SWARM_BATCH if kind == "swarm" else 1
+            except DDSException:
+                timeouts += 1
         wall = time.perf_counter() - t0
         got = json.loads(peer.communicate(timeout=60)[0].strip().splitlines()[-1])
     finally:
@@ -166,7 +167,8 @@ def throughput(kind: str, seconds: float) -> dict:
         if peer.poll() is None:
             peer.kill()
     rate = got["received"] / got["span"] if got["span"] > 0 else 0.0
-    return {"written": written, "write_wall": wall, "received": got["received"],
+    return {"written": written, "write_timeouts": timeouts, "write_wall": wall,
+            "received": got["received"],
             "receive_span": got["span"], "states_per_s": rate}
 
 
