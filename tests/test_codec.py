@@ -15,7 +15,11 @@ from hypothesis import given
 from strategies import fast, raw_vehicle_states
 
 from skyflock.comms.codec import (
-    VEHICLE_STATE, decode_vehicle_state, encode_vehicle_state, swarm_state, take_vehicle_states,
+    VEHICLE_STATE,
+    decode_vehicle_state,
+    encode_vehicle_state,
+    swarm_state,
+    take_vehicle_states,
     write_vehicle_state,
 )
 from skyflock.comms.messages import SwarmState, VehicleState
