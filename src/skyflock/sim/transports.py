@@ -17,8 +17,8 @@ def make_transport(s: Scenario) -> Transport:
         return IdealTransport(s.followers, s.faults.leader_silent)
     from ..comms.config import load_xml
     from ..comms.dds import DdsSettings, DdsTransport
-    from ..comms.qos import PROFILES
     from ..comms.messages import FormationConfig
+    from ..comms.qos import PROFILES
     from ..comms.validate import ValidationLimits
 
     profile = s.qos if s.dds.qos == "custom" else PROFILES[s.dds.qos]
