@@ -7,9 +7,9 @@ vehicle-steps, a few tens of ms), so progress and Ctrl-C are seen between
 chunks; any other transport (DDS) is asked for a view at every tick, in
 Python, and the kernel runs one tick per call.
 
-Records go into arrays allocated once for a complete run at
-``output.record_rate`` (``np.empty``: pages the run never reaches are never
-touched).
+Records go into preallocated arrays at ``output.record_rate``, grown (doubled,
+up to what a complete run records) between kernel calls when the next call
+could fill them, so a long run reserves no more than it is about to use.
 """
 
 from __future__ import annotations
@@ -141,6 +141,22 @@ def _buffers(s: Scenario, state: Array, inner: InnerLoop, n_rec: int) -> TickBuf
     )
 
 
+RECORDS = ("r_t", "r_x", "r_ref", "r_mode", "r_rad", "r_pe", "r_v", "r_att", "r_sep")
+
+
+def _reserve(b: TickBuffers, need: int) -> None:
+    """Make the record arrays hold at least ``need`` rows (doubling, keeping what they hold)."""
+    cap = len(b.r_t)
+    if need <= cap:
+        return
+    rows = max(need, 2 * cap)
+    for name in RECORDS:
+        old = getattr(b, name)
+        new = np.empty((rows, *old.shape[1:]), dtype=old.dtype)
+        new[:cap] = old
+        setattr(b, name, new)
+
+
 def _references(traj: Trajectory, k0: int, ticks: int, outer_div: int, steps: int, dt: float) -> Array:
     """(ticks, 9) leader reference p, v, a at the ticks from step k0 (rows past the end: last)."""
     out = np.empty((ticks, 9))
@@ -176,7 +192,8 @@ def simulate_compiled(
     dt, steps, outer_div, rec_div = step_counts(s)
     inner = InnerLoop(s, state, fast=True)
     analysis = analyse(s.l1, q, q.inertia, inner.true_inertia[0])
-    b = _buffers(s, state, inner, steps // rec_div + 1)
+    n_rec = steps // rec_div + 1
+    b = _buffers(s, state, inner, 0)
     prm = outer_params(s, s.l1.adaptation_rate)
     ideal = isinstance(transport, IdealTransport)
     if ideal:
@@ -190,6 +207,7 @@ def simulate_compiled(
             if not ideal:
                 _external_view(b, transport, k * dt, prm)
             refs = _references(traj, k, chunk, outer_div, steps, dt)
+            _reserve(b, min(n_rec, int(b.ctr[C_REC]) + chunk * outer_div // rec_div + 2))
             status = run_ticks(prm, refs, chunk, not ideal, steps, outer_div, rec_div, *b.args())
             if progress is not None and b.ctr[C_REC] > 0:
                 progress(float(b.r_t[b.ctr[C_REC] - 1]))
