@@ -144,12 +144,17 @@ def _buffers(s: Scenario, state: Array, inner: InnerLoop, n_rec: int) -> TickBuf
 RECORDS = ("r_t", "r_x", "r_ref", "r_mode", "r_rad", "r_pe", "r_v", "r_att", "r_sep")
 
 
-def _reserve(b: TickBuffers, need: int) -> None:
-    """Make the record arrays hold at least ``need`` rows (doubling, keeping what they hold)."""
+RESERVE_BYTES = 64 * 2**20  # records reserved at once before growing by doubling
+
+
+def _reserve(b: TickBuffers, need: int, most: int) -> None:
+    """Make the record arrays hold at least ``need`` of at most ``most`` rows, keeping what
+    they hold: up to ``RESERVE_BYTES`` at once, then doubling."""
     cap = len(b.r_t)
     if need <= cap:
         return
-    rows = max(need, 2 * cap)
+    row = sum(getattr(b, r).itemsize * int(np.prod(getattr(b, r).shape[1:])) for r in RECORDS)
+    rows = min(most, max(need, 2 * cap, RESERVE_BYTES // row))
     for name in RECORDS:
         old = getattr(b, name)
         new = np.empty((rows, *old.shape[1:]), dtype=old.dtype)
@@ -207,7 +212,7 @@ def simulate_compiled(
             if not ideal:
                 _external_view(b, transport, k * dt, prm)
             refs = _references(traj, k, chunk, outer_div, steps, dt)
-            _reserve(b, min(n_rec, int(b.ctr[C_REC]) + chunk * outer_div // rec_div + 2))
+            _reserve(b, min(n_rec, int(b.ctr[C_REC]) + chunk * outer_div // rec_div + 2), n_rec)
             status = run_ticks(prm, refs, chunk, not ideal, steps, outer_div, rec_div, *b.args())
             if progress is not None and b.ctr[C_REC] > 0:
                 progress(float(b.r_t[b.ctr[C_REC] - 1]))
