@@ -136,6 +136,9 @@ def test_ctrl_c_keeps_what_was_recorded(tmp_path: Path) -> None:
     proc = subprocess.Popen(
         [*CMD, "run", "paper-fig3", "--out", str(out), "--no-plots", "--set", "duration=86400"],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        # a shell's background job (`make test &`) starts with SIGINT ignored, which the child
+        # would inherit; a user's Ctrl-C reaches a program with the default disposition
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
     time.sleep(6.0)
     proc.send_signal(signal.SIGINT)
