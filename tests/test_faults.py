@@ -159,7 +159,8 @@ def test_leader_failover_reforms_around_the_backup(tmp_path: Path) -> None:
     assert r["new_leader"] == 1 and r["reformed"] is True
     # followers hold first (stale data), then take the backup's samples once the lease ends
     assert r["failsafe_time_after_kill"] <= s.failsafe.timeout + 0.1
-    assert s.failover.lease <= r["detect_time"] < s.failover.lease + 0.5
+    # the lease runs from the leader's last write, up to a tick (10 ms) before the SIGKILL
+    assert s.failover.lease - 0.015 <= r["detect_time"] < s.failover.lease + 0.5
     assert r["takeover_time"] < s.failover.lease + 0.5
     assert r["reform_time"] < 10.0 and r["radius_error_final"] < 0.05 * 3.0
     assert r["min_follower_separation"] >= 0.9 * 2.0
