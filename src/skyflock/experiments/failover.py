@@ -83,7 +83,7 @@ def analyse(s: Scenario, rec: AgentRecords, agents_dir: Path, kill_wall: float,
     good = np.all(err <= REFORM_FRACTION * s.formation.radius, axis=1)
     bad_after = np.flatnonzero(after & ~good)
     last_bad = bad_after[-1] if len(bad_after) else np.flatnonzero(after)[0] - 1
-    reformed = bool(len(bad_after) == 0 or last_bad + 1 < len(rec.times)) and bool(good[-1])
+    reformed = bool(good[-1])  # then the last bad tick, if any, is followed by good ones
     reform_t = rec.times[last_bad + 1] - kill_t if reformed else math.inf
     sep, lead_dist = _separations(rec, leader_ids, s)
     return {
