@@ -2,11 +2,19 @@
 
 from __future__ import annotations
 
+import numpy as np
 from hypothesis import given
+from hypothesis import strategies as st
 
+from skyflock.comms.codec import VEHICLE_DTYPE, encode_vehicle_state
 from skyflock.comms.messages import VehicleState
 from skyflock.comms.validate import REASONS, SampleValidator, ValidationLimits
 from strategies import fast, raw_vehicle_states
+
+
+def fields(s: VehicleState) -> tuple:
+    return (s.vehicle_id, s.seq, s.stamp, s.position, s.velocity, s.acceleration, s.attitude,
+            s.rates, s.role, s.mode)
 
 
 def vs(i=1, seq=1, stamp=0.0, **kw) -> VehicleState:
@@ -62,3 +70,36 @@ def test_anything_is_accepted_or_rejected_with_a_known_reason(sample) -> None:
     v = SampleValidator(4, own_id=1)
     r = v.check(sample, now=0.0, writer=5)
     assert r is None or r in REASONS
+
+
+def _plausible() -> st.SearchStrategy:
+    """Samples from a few ids and writers with repeats, steps back and edge values."""
+    small = st.floats(-2e4, 2e4, allow_nan=False) | st.sampled_from([float("nan"), float("inf")])
+    vec = st.lists(small, min_size=3, max_size=3)
+    return st.builds(
+        vs, st.integers(-1, 5), st.integers(0, 6), st.floats(-1.0, 3.0), position=vec,
+        velocity=st.lists(st.floats(-90.0, 90.0), min_size=3, max_size=3), role=st.integers(-1, 2),
+        mode=st.integers(-1, 4),
+    )
+
+
+@fast(200)
+@given(st.lists(st.lists(st.tuples(_plausible() | raw_vehicle_states(), st.integers(1, 3)),
+                         max_size=8), min_size=1, max_size=4),
+       st.lists(st.floats(0.0, 1.5), min_size=4, max_size=4))
+def test_batch_check_equals_sample_by_sample(batches, steps) -> None:
+    """check_batch gives every row the reason check gives it, with the same bookkeeping."""
+    one = SampleValidator(5, own_id=2, leaders=frozenset({0, 3}),
+                          limits=ValidationLimits(position_bound=1e4))
+    many = SampleValidator(5, own_id=2, leaders=frozenset({0, 3}),
+                           limits=ValidationLimits(position_bound=1e4))
+    now = 0.0
+    for batch, dt in zip(batches, steps):
+        now += dt
+        data = b"".join(encode_vehicle_state(*fields(s)) for s, _ in batch)
+        rows = np.frombuffer(data, VEHICLE_DTYPE)
+        writers = [w for _, w in batch]
+        expected = [one.check(s, now, w) for s, w in batch]
+        assert many.check_batch(rows, now, writers).tolist() == [r is None for r in expected]
+        assert many.rejected == one.rejected
+        assert many.last_seq == one.last_seq and many.owner == one.owner

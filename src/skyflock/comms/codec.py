@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import struct
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 from cyclonedds.core import DDSException
@@ -37,6 +38,13 @@ except ImportError:  # pragma: no cover - then the library path below is used
 XCDR1_LE = b"\x00\x01\x00\x00"  # encapsulation: CDR (XCDR1), little endian, no options
 VEHICLE_STATE = struct.Struct("<4siId15dbb2x")  # header + fields + padding to 4: 144 bytes
 _BODY = VEHICLE_STATE.size - 2  # the library's bytes before padding (142)
+# the same bytes as a NumPy record: a whole take decodes in one ``frombuffer``
+VEHICLE_DTYPE = np.dtype([
+    ("header", "V4"), ("vehicle_id", "<i4"), ("seq", "<u4"), ("stamp", "<f8"),
+    ("values", "<f8", (15,)),  # position, velocity, acceleration, attitude, rates
+    ("role", "i1"), ("mode", "i1"), ("pad", "V2"),
+])
+assert VEHICLE_DTYPE.itemsize == VEHICLE_STATE.size
 
 
 def encode_vehicle_state(
@@ -85,6 +93,40 @@ def take_vehicle_states(reader, n: int = 1024) -> list:
         else:
             out.append(invalid_sample(VehicleState, data, info))
     return out
+
+
+@dataclass
+class StateBatch:
+    """What one take returned, for whole-batch processing.
+
+    ``rows``: the samples in the exact XCDR1 little-endian layout, as
+    ``VEHICLE_DTYPE`` records in arrival order, ``writers`` their publication
+    handles; ``others``: everything else, as :func:`take_vehicle_states` gives it
+    (dispose/unregister notices, other encodings, decoded by the library).
+    """
+
+    rows: np.ndarray
+    writers: list[int]
+    others: list
+
+
+def take_vehicle_batch(reader, n: int = 1024) -> StateBatch:
+    """Take up to ``n`` samples of a ``VehicleState`` reader as a :class:`StateBatch`."""
+    if ddspy_take is None:
+        return StateBatch(np.zeros(0, VEHICLE_DTYPE), [], reader.take(N=n))
+    fast, writers, others = [], [], []
+    for data, info in take_serialized(reader, n):
+        if info.valid_data and data[:2] == XCDR1_LE[:2] and len(data) in (_BODY, VEHICLE_STATE.size):
+            fast.append(data if len(data) == VEHICLE_STATE.size else data + b"\0\0")
+            writers.append(info.publication_handle)
+        elif info.valid_data:
+            smp = decode_vehicle_state(data)
+            smp.sample_info = info
+            others.append(smp)
+        else:
+            others.append(invalid_sample(VehicleState, data, info))
+    rows = np.frombuffer(b"".join(fast), VEHICLE_DTYPE) if fast else np.zeros(0, VEHICLE_DTYPE)
+    return StateBatch(rows, writers, others)
 
 
 def swarm_state(

@@ -102,18 +102,31 @@ def _is_11x() -> bool:
     return hasattr(DataReader, "get_subscription_matched_status")
 
 
+_TAKE: Any = None  # set at the first take
+
+
 def take_serialized(reader: Any, n: int) -> list:
     """Take up to ``n`` samples in any state: (serialized bytes, SampleInfo) pairs."""
-    from cyclonedds._clayer import ddspy_take
-    from cyclonedds.core import DDSException, InstanceState, SampleState, ViewState
-
-    if _is_11x():
-        ret = ddspy_take(reader._ref, SampleState.Any | ViewState.Any | InstanceState.Any, n)
-    else:
-        ret = ddspy_take(reader._ref, n)
+    global _TAKE
+    if _TAKE is None:
+        _TAKE = _take_binding()
+    ret = _TAKE(reader._ref, n)
     if isinstance(ret, int):
+        from cyclonedds.core import DDSException
+
         raise DDSException(ret, f"Occurred while taking data in {reader!r}")
     return ret
+
+
+def _take_binding() -> Any:
+    """The binding's serialized take, with the 11.x or the 0.10 signature."""
+    from cyclonedds._clayer import ddspy_take
+    from cyclonedds.core import InstanceState, SampleState, ViewState
+
+    if _is_11x():
+        mask = SampleState.Any | ViewState.Any | InstanceState.Any
+        return lambda ref, n: ddspy_take(ref, mask, n)
+    return ddspy_take
 
 
 def invalid_sample(typ: Any, data: bytes, info: Any) -> Any:

@@ -27,6 +27,9 @@ import math
 from collections import Counter
 from dataclasses import dataclass, field
 
+import numpy as np
+
+from .batch_kernels import CHECKS, NO_WRITER, validate_rows
 from .messages import VehicleState
 
 REASONS = (
@@ -44,48 +47,99 @@ class ValidationLimits:
     rebind_after: float = 1.0  # [s] silence after which a vehicle id may change writer
 
 
+_MASK = 0xFFFF_FFFF_FFFF_FFFF  # publication handles are unsigned 64-bit
+
+
 @dataclass
 class SampleValidator:
-    """Per receiver: remembers each writer's last sequence number."""
+    """Per receiver: remembers each vehicle's writer and last sequence number.
+
+    The memory is one array entry per vehicle id (the swarm is known), so a whole take is
+    checked by one compiled loop (:meth:`check_batch`) and sample by sample
+    (:meth:`check`) against the same state.
+    """
 
     vehicles: int  # ids 0 .. vehicles-1 are the swarm
     own_id: int | None = None  # the receiver's id
     leaders: frozenset[int] = frozenset({0})
     limits: ValidationLimits = field(default_factory=ValidationLimits)
-    last_seq: dict[int, int] = field(default_factory=dict)
-    owner: dict[int, tuple[int, float]] = field(default_factory=dict)  # id -> (writer, last heard)
-    pinned: dict[int, int] = field(default_factory=dict)  # id -> the only writer ever accepted
     rejected: Counter = field(default_factory=Counter)
+
+    def __post_init__(self) -> None:
+        n = max(self.vehicles, 0)
+        self._last = np.full(n, -1, np.int64)  # last accepted sequence number, -1: none
+        self._owner = np.zeros(n, np.uint64)  # the writer an id belongs to (NO_WRITER: none)
+        self._heard = np.zeros(n)  # when its owner was last heard
+        self._pinned = np.zeros(n, np.uint64)  # the only writer ever accepted (NO_WRITER: any)
+        self._leader = np.array([v in self.leaders for v in range(n)], bool)
+
+    @property
+    def last_seq(self) -> dict[int, int]:
+        return {v: int(q) for v, q in enumerate(self._last.tolist()) if q >= 0}
+
+    @property
+    def owner(self) -> dict[int, tuple[int, float]]:
+        """id -> (writer, last heard)."""
+        return {v: (int(w), float(self._heard[v])) for v, w in enumerate(self._owner.tolist())
+                if w != NO_WRITER}
 
     def pin(self, vid: int, writer: int) -> None:
         """Accept ``vid`` only from ``writer`` (a DDS publication handle), for good."""
-        self.pinned[vid] = writer & 0xFFFF_FFFF_FFFF_FFFF
+        self._pinned[vid] = writer & _MASK
 
     def check(self, s: VehicleState, now: float, writer: int | None = None) -> str | None:
         """None if the sample is acceptable, else the reason (also counted).
 
         ``writer`` is the DDS publication handle the sample came from, if known.
         """
+        vid = s.vehicle_id
         reason = self._reason(s, now)
-        if reason is None and writer is not None:
-            reason = self._ownership(s.vehicle_id, writer, now)
+        w = NO_WRITER if writer is None else writer & _MASK
+        if reason is None and w != NO_WRITER:
+            reason = self._ownership(vid, w, now)
         if reason is None:
-            self.last_seq[s.vehicle_id] = s.seq
-            if writer is not None:
-                self.owner[s.vehicle_id] = (writer, now)
+            self._last[vid] = s.seq
+            if w != NO_WRITER:
+                self._owner[vid], self._heard[vid] = w, now
         else:
             self.rejected[reason] += 1
         return reason
 
+    def check_batch(self, rows: np.ndarray, now: float,
+                    writers: list[int] | None = None) -> np.ndarray:
+        """:meth:`check` of every row of a ``codec.VEHICLE_DTYPE`` array, in arrival order:
+        True where accepted (reasons counted in ``rejected``); one compiled loop
+        (``batch_kernels.validate_rows``), tested equal to :meth:`check` sample by sample."""
+        n = len(rows)
+        codes = np.zeros(n, np.int64)
+        if n == 0:
+            return codes == 0
+        lim = self.limits
+        w = (np.zeros(n, np.uint64) if writers is None
+             else np.array([x & _MASK for x in writers], np.uint64))
+        validate_rows(
+            np.ascontiguousarray(rows["stamp"]), np.ascontiguousarray(rows["values"]),
+            np.ascontiguousarray(rows["vehicle_id"], np.int64),
+            np.ascontiguousarray(rows["seq"], np.int64), np.ascontiguousarray(rows["role"], np.int64),
+            np.ascontiguousarray(rows["mode"], np.int64), w, float(now), self.vehicles,
+            self.own_id if self.own_id is not None else -1, self._leader,
+            float(lim.position_bound), float(lim.speed_bound), float(lim.future_tolerance),
+            MODES.stop, float(lim.rebind_after), self._last, self._owner, self._heard,
+            self._pinned, codes)
+        if codes.any():
+            for c in codes[codes > 0].tolist():
+                self.rejected[CHECKS[c - 1]] += 1
+        return codes == 0
+
     def _ownership(self, vid: int, writer: int, now: float) -> str | None:
-        if vid in self.pinned:
-            return None if self.pinned[vid] == writer & 0xFFFF_FFFF_FFFF_FFFF else "impostor"
-        held = self.owner.get(vid)
-        if held is None or held[0] == writer:
+        if self._pinned[vid] != NO_WRITER:
+            return None if int(self._pinned[vid]) == writer else "impostor"
+        held = int(self._owner[vid])
+        if held == NO_WRITER or held == writer:
             return None
-        if now - held[1] <= self.limits.rebind_after:
+        if now - self._heard[vid] <= self.limits.rebind_after:
             return "impostor"
-        self.last_seq.pop(vid, None)  # a new writer starts its own sequence
+        self._last[vid] = -1  # a new writer starts its own sequence
         return None
 
     def _reason(self, s: VehicleState, now: float) -> str | None:
@@ -106,8 +160,11 @@ class SampleValidator:
             return "speed_out_of_bounds"
         if s.stamp > now + self.limits.future_tolerance:
             return "stamp_in_future"
-        last = self.last_seq.get(s.vehicle_id)
-        held = self.owner.get(s.vehicle_id)
-        if last is not None and s.seq <= last and (held is None or now - held[1] <= self.limits.rebind_after):
+        return self._sequence(s.vehicle_id, s.seq, now)
+
+    def _sequence(self, vid: int, seq: int, now: float) -> str | None:
+        last = int(self._last[vid])
+        held = self._owner[vid] != NO_WRITER
+        if last >= 0 and seq <= last and (not held or now - self._heard[vid] <= self.limits.rebind_after):
             return "sequence_backwards"
         return None

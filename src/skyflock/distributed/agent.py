@@ -13,11 +13,14 @@ what it had) and ``vehicle-K.json`` (link statistics).
 
 from __future__ import annotations
 
+import copy
 import dataclasses
+import gc
 import json
 import math
 import signal
 import sys
+import threading
 import time
 from collections import Counter
 from pathlib import Path
@@ -28,8 +31,9 @@ from cyclonedds.core import DDSException
 from ..comms.config import load_xml
 from ..comms.contracts import SwarmView
 from ..comms.channel import DelayChannel
-from ..comms.codec import encode_vehicle_state, take_vehicle_states, write_vehicle_state
-from ..comms.dds import LinkStats
+from ..comms.codec import encode_vehicle_state, take_vehicle_batch, write_vehicle_state
+from ..comms.batch_kernels import keep_newest
+from ..comms.links import LinkTable
 from ..comms.messages import FormationConfig
 from ..comms.qos import PROFILES
 from ..comms.validate import SampleValidator, ValidationLimits
@@ -39,15 +43,37 @@ from ..dynamics.rotations import wrap_angle
 from ..formation import FormationParams
 from ..scenarios.model import Scenario
 from ..security import vehicle_security
+from ..sim.kernel import HAVE_NUMBA
 from ..sim.modes import Mode
+from ..sim.outer_kernel import outer_params, record_after, record_before
 from ..sim.setup import build_trajectory, initial_state
 from ..sim.stepper import FollowerGuard, InnerLoop, follower_acceleration, leader_acceleration
 from ..trajectories.paths import Rejoin
 from .endpoint import VehicleEndpoint
 from .failover import LeaderLink, leader_topic
 
-CHECKPOINT = 2.0  # [s] wall time between record flushes
+CHECKPOINT = 5.0  # [s] wall time between record flushes
 CONFIG_WAIT = 10.0  # [s] a follower waits this long for the leader's FormationConfig
+
+
+class TickProfile:
+    """Wall time of each part of the control tick, summed over the run (cheap to keep)."""
+
+    PARTS = ("publish", "receive", "command", "physics", "record", "checkpoint")
+
+    def __init__(self) -> None:
+        self.total = [0.0] * len(self.PARTS)
+        self.ticks = 0
+
+    def add(self, *clock: float) -> None:
+        for i in range(len(self.PARTS)):
+            self.total[i] += clock[i + 1] - clock[i]
+        self.ticks += 1
+
+    def summary(self) -> dict:
+        """Mean microseconds per tick of each part."""
+        n = max(self.ticks, 1)
+        return {"ticks": self.ticks, **{p: 1e6 * t / n for p, t in zip(self.PARTS, self.total)}}
 
 
 class Agent:
@@ -72,7 +98,9 @@ class Agent:
         self.traj = build_trajectory(s.leader)
         self.state = initial_state(s, self.traj)[vid:vid + 1].copy()
         self.inner = InnerLoop(s, self.state)
-        InnerLoop(s, self.state).run(self.state.copy(), 1)  # compile / load the kernel now
+        from .launch import warm_kernels
+
+        warm_kernels(s)  # compile / load every kernel of the tick now, not at the first tick
         self.guard = FollowerGuard(1)
         self.mode = Mode.TRACK if self.is_leader else Mode.FORMATION
         lim = ValidationLimits(s.dds.position_bound, s.dds.speed_bound, s.dds.future_tolerance)
@@ -85,7 +113,8 @@ class Agent:
         self.base_traj = self.traj
         self.known = np.full((s.vehicles, 9), np.nan)
         self.known_stamp = np.full(s.vehicles, -math.inf)
-        self.links = {i: LinkStats() for i in range(s.vehicles) if i != vid}
+        self.links = LinkTable(s.vehicles, self.link_deadline)  # row vid: the link from vid
+        self.sources = [i for i in range(s.vehicles) if i != vid]
         self.events: Counter = Counter()
         self.config: FormationConfig | None = None
         self.seq = 0
@@ -101,6 +130,9 @@ class Agent:
         self.tick_wall = 0.0
         self.leader_age = math.nan  # [s] age of the leader data used at the last tick
         self.leader_id = 0  # the vehicle whose state is the formation's centre
+        self.profile = TickProfile()
+        self._writer: threading.Thread | None = None  # the checkpoint being written
+        self.main_cpu: float | None = None
 
     # -- the loop --------------------------------------------------------------------------
     def run(self) -> str:
@@ -132,43 +164,64 @@ class Agent:
         n_ticks = int(math.floor(s.duration * s.control.outer_rate + 1e-9)) + 1
         rec_every = max(1, int(round(s.control.outer_rate / s.output.record_rate)))
         # a restarted process joins at the current tick (a late first start catches up)
-        k0 = max(0, math.ceil((time.time() - self.start_at) / tick)) if self.join else 0
+        # staggered: vehicle k ticks k/N of a period after the common grid, so the swarm's
+        # processes do not all wake, write and read at the same instant (and each follower
+        # hears the leader's tick before its own)
+        phase = self.vid / s.vehicles * tick if s.dds.tick_phase == "staggered" else 0.0
+        origin = self.start_at + phase
+        # what exists now lives for the whole flight: keep the collector from walking it (a
+        # full collection of the imported libraries takes tens of ms, longer than a period),
+        # and let the checkpoint thread hand the interpreter back within 1 ms
+        gc.collect()
+        gc.freeze()
+        sys.setswitchinterval(0.001)
+        k0 = max(0, math.ceil((time.time() - origin) / tick)) if self.join else 0
         if k0:
             self.record_name = f"vehicle-{self.vid}-from{k0}"
         self._alloc((n_ticks - k0) // rec_every + 1)
-        self._sleep_until(self.start_at + k0 * tick)
+        self._sleep_until(origin + k0 * tick)
         status = "completed"
         last_flush = time.monotonic()
-        cpu0 = time.process_time()
+        cpu0, main0 = time.process_time(), time.thread_time()
+        clock = time.perf_counter
         for k in range(k0, n_ticks):
             if self.stop:
                 status = f"stopped at t={k * tick:.2f} s"
                 break
-            due = self.start_at + k * tick
+            due = origin + k * tick
             now = time.time()
             if now > due + tick:
                 self.late_ticks += 1
             t = k * tick
             self.tick_wall = now
+            c0 = clock()
             self._publish(now)
+            c1 = clock()
             view = self._receive(now)
             if self.leader_link is not None:
                 self._take_role(t, self.leader_link.should_lead(now, self.leading))
+            c2 = clock()
             self._command(t, view, tick)
             before = self.state
+            c3 = clock()
             self.state, info = self.inner.run(self.state, sub)
+            c4 = clock()
             self.pe_max = max(self.pe_max, info.pe_max)
             self.sigma_max = max(self.sigma_max, info.sigma_max)
             self.sigma_rate_max = max(self.sigma_rate_max, info.sigma_rate_max)
             if k % rec_every == 0:
                 self._record(t, before, info)
-            if not np.all(np.isfinite(self.state)):
+            if not math.isfinite(float(self.state.sum())):  # NaN/inf anywhere (or overflow)
                 status = f"diverged at t={t:.2f} s"
                 break
+            c5 = clock()
             if time.monotonic() - last_flush > CHECKPOINT:
-                self._flush(status="running")
+                self._flush(status="running", wait=False)
                 last_flush = time.monotonic()
-            self._sleep_until(self.start_at + (k + 1) * tick)
+            c6 = clock()
+            self.profile.add(c0, c1, c2, c3, c4, c5, c6)
+            self._sleep_until(origin + (k + 1) * tick)
+        self.main_cpu = time.thread_time() - main0
         self.cpu = time.process_time() - cpu0
         self._flush(status)
         self.ep.close()
@@ -224,18 +277,25 @@ class Agent:
             self.events[ev.kind] += 1
         if self.ep.reader is None:
             return None
-        for smp in take_vehicle_states(self.ep.reader, 4096):
+        batch = take_vehicle_batch(self.ep.reader, 4096)
+        for smp in batch.others:  # notices, and encodings the batch layout does not cover
             if not smp.sample_info.valid_data:  # dispose/unregister notices carry no state
                 self.events["instance_" + _instance_state(smp)] += 1
                 continue
             if self.validator.check(smp, now, smp.sample_info.publication_handle) is not None:
                 continue
-            sample = (smp.vehicle_id, smp.seq, smp.stamp,
-                      (*smp.position, *smp.velocity, *smp.acceleration))
+            self._arrive((smp.vehicle_id, smp.seq, smp.stamp,
+                          (*smp.position, *smp.velocity, *smp.acceleration)), now)
+        rows = batch.rows
+        if len(rows):
+            ok = self.validator.check_batch(rows, now, batch.writers)
             if self.channel.active:
-                self.channel.push(now, sample)
-            else:
-                self._use(sample, now)
+                for i in np.flatnonzero(ok).tolist():
+                    self.channel.push(now, (int(rows["vehicle_id"][i]), int(rows["seq"][i]),
+                                            float(rows["stamp"][i]), rows["values"][i, 0:9]))
+            else:  # a foreign leader's backlog from before the common start is not an age
+                self.links.record_and_keep(ok, rows, self.start_at, now, self.known,
+                                           self.known_stamp)
         for sample in self.channel.ready(now):
             self._use(sample, now)
         peers = self.known[1:, 0:3].copy()
@@ -270,27 +330,42 @@ class Agent:
             self.mode = Mode.FORMATION
         self.leading = lead
 
+    def _arrive(self, sample: tuple, now: float) -> None:
+        """An accepted sample: to the controller now, or after the emulated delay."""
+        if self.channel.active:
+            self.channel.push(now, sample)
+        else:
+            self._use(sample, now)
+
     def _use(self, sample: tuple, now: float) -> None:
         """The controller gets a sample (after the emulated delay, if any)."""
         vid, seq, stamp, values = sample
         # a foreign leader's backlog from before the common start is not an age
-        self.links[vid].record(seq, stamp, now, self.link_deadline, keep_age=stamp >= self.start_at)
-        if stamp >= self.known_stamp[vid]:
-            self.known[vid] = values
-            self.known_stamp[vid] = stamp
+        self.links.record(np.array([vid]), np.array([seq]), np.array([stamp]), now,
+                          np.array([stamp >= self.start_at]))
+        keep_newest(self.known, self.known_stamp, np.array([vid], np.int64),
+                    np.array([stamp], float), np.asarray(values, float)[None])
 
     def _command(self, t: float, view: SwarmView | None, tick: float) -> None:
         if self.leading:
             self.ref = self.traj.sample(t)
             self.a_des = leader_acceleration(self.s, self.state, self.ref)
         else:
-            self.mode = Mode(int(self.guard.update(self.s, self.state[:, POS], view.leader_age, tick)[0]))
-            self.a_des = follower_acceleration(self.s, self.state, view, self.guard)
+            prm = self._terms[0] if self._terms else None
+            self.mode = Mode(int(self.guard.update(self.s, self.state[:, POS], view.leader_age,
+                                                   tick, prm=prm)[0]))
+            self.a_des = follower_acceleration(self.s, self.state, view, self.guard, prm)
         self.inner.set_acceleration(self.state, self.a_des)
 
     # -- records ---------------------------------------------------------------------------
     def _alloc(self, n: int) -> None:
         self.r = 0
+        self._terms = None
+        if HAVE_NUMBA:
+            prm = outer_params(self.s, self.s.l1.adaptation_rate)
+            pmat = self.inner.design.p if self.inner.is_l1 else np.zeros((3, 3))
+            self._terms = (prm, np.ascontiguousarray(pmat, dtype=float), np.zeros(1), np.zeros(1),
+                           np.zeros(1), np.zeros(0))
         self.rec = {
             "times": np.zeros(n), "states": np.zeros((n, 12)), "modes": np.zeros(n, np.int8),
             "reference": np.full((n, 3), np.nan), "prediction_error": np.zeros(n),
@@ -311,40 +386,75 @@ class Agent:
         self.rec["leader_id"][i] = self.vid if self.leading else self.leader_id
         if self.leading:
             self.rec["reference"][i] = self.ref[0]
-        self.rec["prediction_error"][i] = float(np.max(np.abs(info.first_x_tilde)))
-        self.rec["attitude_error"][i] = float(np.linalg.norm(
-            wrap_angle(inner.euler_des - state[:, EULER]), axis=1)[0])
-        if inner.is_l1:
-            self.rec["lyapunov"][i] = float(lyapunov_value(
-                inner.design, info.first_x_tilde, info.first_theta_hat, info.first_sigma_hat,
-                np.zeros((1, 3)), info.first_sigma)[0])
+        if self._terms is not None:  # the lockstep engine's compiled record terms
+            prm, pmat, pe, lyap, att, no_radius = self._terms
+            record_before(prm, state, inner.euler_des, no_radius, att)
+            record_after(prm, inner.is_l1, pmat, info.first_x_tilde, info.first_theta_hat,
+                         info.first_sigma_hat, info.first_sigma, pe, lyap)
+            self.rec["prediction_error"][i] = pe[0]
+            self.rec["attitude_error"][i] = att[0]
+            self.rec["lyapunov"][i] = lyap[0]
+        else:
+            self.rec["prediction_error"][i] = float(np.max(np.abs(info.first_x_tilde)))
+            self.rec["attitude_error"][i] = float(np.linalg.norm(
+                wrap_angle(inner.euler_des - state[:, EULER]), axis=1)[0])
+            if inner.is_l1:
+                self.rec["lyapunov"][i] = float(lyapunov_value(
+                    inner.design, info.first_x_tilde, info.first_theta_hat, info.first_sigma_hat,
+                    np.zeros((1, 3)), info.first_sigma)[0])
         self.r += 1
 
-    def _flush(self, status: str) -> None:
-        self.out.mkdir(parents=True, exist_ok=True)
-        base = self.out / self.record_name
-        tmp = base.with_suffix(".tmp.npz")
-        np.savez(tmp, **{k: v[: self.r] for k, v in self.rec.items()})
-        tmp.replace(base.with_suffix(".npz"))
+    def _flush(self, status: str, wait: bool = True) -> None:
+        """Write the records and statistics (atomically: a killed agent leaves the last set).
+
+        ``wait=False`` (the checkpoints of a running agent): the main thread only copies
+        what is to be written; a thread writes it, so the tick after is not late.
+        """
+        if self._writer is not None:
+            self._writer.join()  # one checkpoint at a time, in order
+            self._writer = None
+        job = self._snapshot(status)
+        if wait:
+            _write_records(*job)
+        else:
+            self._writer = threading.Thread(target=_write_records, args=job, daemon=True)
+            self._writer.start()
+
+    def _snapshot(self, status: str) -> tuple:
+        ll = self.leader_link
         stats = {
             "vehicle": self.vid, "status": status, "sent": self.sent,
             "late_ticks": self.late_ticks, "cpu_time": getattr(self, "cpu", None),
+            "main_thread_cpu_time": self.main_cpu, "tick_profile": self.profile.summary(),
             "write_timeouts": self.write_timeouts, "prediction_error_max": self.pe_max,
             "sigma_max": self.sigma_max, "sigma_rate_max": self.sigma_rate_max,
             "rejected": dict(self.validator.rejected), "dds_events": dict(self.events),
             "failsafe_time": self.guard.failsafe_time,
             "formation_config_received": self.config is not None or self.is_leader,
-            "links": {f"{i}->{self.vid}": ls.summary() for i, ls in self.links.items()},
-            "leader_links": ({f"{i}->{self.vid}": ls.summary()
-                              for i, ls in self.leader_link.links.items()}
-                             if self.leader_link else {}),
-            "takeovers": self.leader_link.takeovers if self.leader_link else [],
-            "handbacks": self.leader_link.handbacks if self.leader_link else [],
-            "ages": {str(i): ls.ages.to_json() for i, ls in self.links.items()},
+            "takeovers": list(ll.takeovers) if ll else [],
+            "handbacks": list(ll.handbacks) if ll else [],
         }
-        jtmp = base.with_suffix(".tmp.json")
-        jtmp.write_text(json.dumps(stats))
-        jtmp.replace(base.with_suffix(".json"))
+        links = {f"{i}->{self.vid}": copy.deepcopy(ls) for i, ls in ll.links.items()} if ll else {}
+        return (self.out, self.record_name, {k: v[: self.r].copy() for k, v in self.rec.items()},
+                stats, self.links.copy(), self.sources, links)
+
+
+def _write_records(out: Path, name: str, rec: dict, stats: dict, table: LinkTable,
+                   sources: list[int], leader_links: dict) -> None:
+    """``name``.npz and ``name``.json in ``out``, each replaced in one rename."""
+    out.mkdir(parents=True, exist_ok=True)
+    base = out / name
+    tmp = base.with_suffix(".tmp.npz")
+    np.savez(tmp, **rec)
+    tmp.replace(base.with_suffix(".npz"))
+    vid = stats["vehicle"]
+    stats = {**stats,
+             "links": {f"{i}->{vid}": table.summary(i) for i in sources},
+             "leader_links": {k: ls.summary() for k, ls in leader_links.items()},
+             "ages": {str(i): table.histogram(i).to_json() for i in sources}}
+    jtmp = base.with_suffix(".tmp.json")
+    jtmp.write_text(json.dumps(stats))
+    jtmp.replace(base.with_suffix(".json"))
 
 
 def _instance_state(smp) -> str:

@@ -47,8 +47,10 @@ class Action:
 
 
 def warm_kernels(s: Scenario) -> None:
-    """Compile (or load) the Numba inner loop once here, so the agents find it in the cache:
-    otherwise each compiles it at once (about 7 s alone, far longer side by side)."""
+    """Compile (or load) the agents' Numba kernels once here, so the agents find them in the
+    cache: otherwise each compiles them at once (about 7 s alone, far longer side by side).
+    An agent calls it too, before its first tick, to load them from the cache."""
+    from ..sim.kernel import HAVE_NUMBA
     from ..comms.contracts import SwarmView
     from ..sim.setup import build_trajectory, initial_state
     from ..sim.stepper import FollowerGuard, InnerLoop, follower_acceleration
@@ -63,6 +65,29 @@ def warm_kernels(s: Scenario) -> None:
     guard.update(s, st[:, 0:3], view.leader_age, 0.01)
     inner.set_acceleration(st, follower_acceleration(s, st, view, guard))
     inner.run(st.copy(), 1)
+    # the receive path: one encoded sample through the validator and the link table
+    from ..comms.codec import VEHICLE_DTYPE, encode_vehicle_state
+    from ..comms.links import LinkTable
+    from ..comms.validate import SampleValidator
+
+    p = full[0].tolist()
+    rows = np.frombuffer(encode_vehicle_state(0, 1, 0.0, p[0:3], p[3:6], [0.0] * 3, p[6:9],
+                                              p[9:12], 0, 0), VEHICLE_DTYPE)
+    SampleValidator(s.vehicles, own_id=1).check_batch(rows, 0.0, [1])
+    table = LinkTable(s.vehicles, 0.02)
+    table.record(rows["vehicle_id"], rows["seq"], rows["stamp"], 0.0, np.ones(1, bool))
+    table.record_and_keep(np.ones(1, bool), rows, 0.0, 0.0, np.zeros((s.vehicles, 9)),
+                          np.zeros(s.vehicles))
+    from ..comms.batch_kernels import keep_newest
+
+    keep_newest(np.zeros((1, 9)), np.zeros(1), np.zeros(1, np.int64), np.ones(1), np.ones((1, 9)))
+    if HAVE_NUMBA:  # the agents' record terms
+        from ..sim.outer_kernel import outer_params, record_after, record_before
+
+        prm, one = outer_params(s, s.l1.adaptation_rate), np.zeros(1)
+        record_before(prm, st, np.zeros((1, 3)), np.zeros(0), one)
+        z = np.zeros((1, 3))
+        record_after(prm, True, np.eye(3), z, z, z, z, one, one.copy())
 
 
 def agent_command(source: str, overrides: Sequence[str], vid: int, tag: str,
@@ -227,13 +252,16 @@ def _merge_stats(s: Scenario, stats: dict) -> dict:
     links, rejected, events = {}, {}, {}
     ages = AgeHistogram()
     sent = received = lost = late = timeouts = 0
-    cpu = {}
+    cpu, main_cpu, profile = {}, {}, {}
     fs = 0.0
     for vid, st in stats.items():
         sent += st["sent"]
         late += st["late_ticks"]
         timeouts += st.get("write_timeouts", 0)
         cpu[str(vid)] = st["cpu_time"]
+        main_cpu[str(vid)] = st.get("main_thread_cpu_time")
+        if st.get("tick_profile"):
+            profile[str(vid)] = st["tick_profile"]
         fs += st["failsafe_time"]
         for k, v in st["rejected"].items():
             rejected[k] = rejected.get(k, 0) + v
@@ -252,5 +280,5 @@ def _merge_stats(s: Scenario, stats: dict) -> dict:
         "sample_age_p50": ages.percentile(50), "sample_age_p99": ages.percentile(99),
         "deadline_misses": sum(ls.get("deadline_misses", 0) for ls in links.values()),
         "rejected": rejected, "dds_events": events, "late_ticks": late, "write_timeouts": timeouts, "cpu_time": cpu,
-        "failsafe_time": fs, "links": links,
+        "main_thread_cpu_time": main_cpu, "tick_profile": profile, "failsafe_time": fs, "links": links,
     }

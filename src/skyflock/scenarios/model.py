@@ -73,6 +73,7 @@ class DdsParams:
     future_tolerance: float = 0.5  # [s] samples stamped further ahead are rejected
     security: str = "none"  # none | dds-security (OMG DDS Security 1.1; needs 'make secure-setup')
     pki_dir: str = ""  # with dds-security: the folder 'skyflock pki init' wrote
+    tick_phase: str = "staggered"  # agents: staggered (vehicle k ticks k/N of a period late) | aligned
 
 
 @dataclass(frozen=True)

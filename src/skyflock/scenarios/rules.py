@@ -270,6 +270,7 @@ RULES: dict[str, Any] = {
     "dds.future_tolerance": Num(0.0, 3600.0),
     "dds.security": Choice(("none", "dds-security")),
     "dds.pki_dir": Text(4096),
+    "dds.tick_phase": Choice(("staggered", "aligned")),
     # [qos]: the "custom" profile
     "qos.durability": Choice(("volatile", "transient_local")),
     "qos.reliability": Choice(("best_effort", "reliable")),

@@ -52,8 +52,23 @@ class FollowerGuard:
         self.lost = np.zeros(self.followers, dtype=bool)
 
     def update(self, s: Scenario, fpos: Array, leader_age: Array, dt: float,
-               link_down: NDArray[np.bool_] | None = None) -> NDArray[np.int8]:
-        """Decide each follower's mode from the leader sample age (and DDS events)."""
+               link_down: NDArray[np.bool_] | None = None,
+               prm: Array | None = None) -> NDArray[np.int8]:
+        """Decide each follower's mode from the leader sample age (and DDS events).
+
+        ``prm``: ``outer_params(s, ...)`` with ``dt`` as its outer period: the compiled
+        ``guard_update`` of the lockstep engine does the same, in one call.
+        """
+        if prm is not None and link_down is None:
+            from .outer_kernel import guard_update
+
+            modes = np.empty(len(fpos) + 1, np.int8)
+            spent = np.array([self.failsafe_time])
+            guard_update(prm, np.ascontiguousarray(fpos, dtype=float),
+                         np.ascontiguousarray(leader_age, dtype=float), self.lost, self.hold_pos,
+                         modes, spent)
+            self.failsafe_time = float(spent[0])
+            return modes[1:]
         lost = ~(np.isfinite(leader_age) & (leader_age <= s.failsafe.timeout))
         if link_down is not None:
             lost |= link_down
@@ -67,11 +82,13 @@ class FollowerGuard:
         return np.where(lost, FAILSAFE_MODE[s.failsafe.action], Mode.FORMATION).astype(np.int8)
 
 
-def follower_acceleration(s: Scenario, fstate: Array, view: SwarmView, guard: FollowerGuard) -> Array:
+def follower_acceleration(s: Scenario, fstate: Array, view: SwarmView, guard: FollowerGuard,
+                          prm: Array | None = None) -> Array:
     """Eq. (27) for followers in formation, PD to the held point for those in failsafe.
 
     Runs the compiled law (``sim/outer_kernel.py``) when Numba is there, else
     :func:`follower_acceleration_reference`; the tests check they agree.
+    ``prm``: ``outer_params(s, s.l1.adaptation_rate)``, for a caller that calls every tick.
     """
     from .kernel import HAVE_NUMBA
 
@@ -80,7 +97,8 @@ def follower_acceleration(s: Scenario, fstate: Array, view: SwarmView, guard: Fo
     from .neighbours import repulsion_per_receiver
     from .outer_kernel import O_KA, O_KDIM, O_SPACING, follower_law, outer_params
 
-    prm = outer_params(s, s.l1.adaptation_rate)
+    if prm is None:
+        prm = outer_params(s, s.l1.adaptation_rate)
     f = fstate.shape[0]
     pos = np.ascontiguousarray(fstate[:, 0:3], dtype=float)
     peers = np.asarray(view.peer_position, dtype=float)

@@ -1,0 +1,86 @@
+"""The statistics of every link into one receiver, as arrays: :class:`LinkTable`.
+
+An agent hears every other vehicle at every tick; keeping one
+:class:`~skyflock.comms.dds.LinkStats` object per link costs a few Python calls
+per sample. ``LinkTable`` keeps the same counts (received, lost from sequence
+gaps, deadline misses from arrival gaps, the age histogram and maximum) in one
+row per sending vehicle and updates a whole take in one compiled loop
+(``batch_kernels.record_links``); its summaries are the ``LinkStats`` ones
+(tested equal, sample by sample).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .ages import BINS, HI, LO, PER_DECADE, AgeHistogram
+from .batch_kernels import record_links, use_rows
+
+_NONE = -1  # no sequence number heard yet
+
+
+class LinkTable:
+    """Link statistics from ``vehicles`` senders (row = sender id) into one receiver."""
+
+    def __init__(self, vehicles: int, deadline: float = math.inf) -> None:
+        self.deadline = deadline
+        self.received = np.zeros(vehicles, np.int64)
+        self.lost = np.zeros(vehicles, np.int64)
+        self.deadline_misses = np.zeros(vehicles, np.int64)
+        self.last_seq = np.full(vehicles, _NONE, np.int64)
+        self.last_arrival = np.full(vehicles, np.nan)
+        self.ages = np.zeros((vehicles, BINS + 2), np.int64)
+        self.age_max = np.full(vehicles, -math.inf)
+
+    def record(self, vid: np.ndarray, seq: np.ndarray, stamp: np.ndarray, now: float,
+               keep_age: np.ndarray) -> None:
+        """Account for accepted samples (arrival order) that all arrived at ``now``."""
+        record_links(self.received, self.lost, self.deadline_misses, self.last_seq,
+                     self.last_arrival, self.ages, self.age_max,
+                     np.ascontiguousarray(vid, np.int64), np.ascontiguousarray(seq, np.int64),
+                     np.ascontiguousarray(stamp, float), np.ascontiguousarray(keep_age, np.bool_),
+                     float(now), float(self.deadline))
+
+    def record_and_keep(self, ok: np.ndarray, rows: np.ndarray, keep_from: float, now: float,
+                        known: np.ndarray, known_stamp: np.ndarray) -> None:
+        """:meth:`record` of the accepted rows (``ok``) of a ``codec.VEHICLE_DTYPE`` take,
+        ages from samples stamped at ``keep_from`` or later, and each vehicle's newest state
+        (stamp and the first ``known.shape[1]`` values) into ``known``, in one compiled loop."""
+        use_rows(np.ascontiguousarray(ok, np.bool_), np.ascontiguousarray(rows["vehicle_id"], np.int64),
+                 np.ascontiguousarray(rows["seq"], np.int64), np.ascontiguousarray(rows["stamp"]),
+                 np.ascontiguousarray(rows["values"]), float(keep_from), float(now),
+                 float(self.deadline), self.received, self.lost, self.deadline_misses,
+                 self.last_seq, self.last_arrival, self.ages, self.age_max, known, known_stamp)
+
+    def copy(self) -> LinkTable:
+        other = LinkTable.__new__(LinkTable)
+        other.__dict__ = {k: v.copy() if isinstance(v, np.ndarray) else v
+                          for k, v in self.__dict__.items()}
+        return other
+
+    def histogram(self, vid: int) -> AgeHistogram:
+        h = AgeHistogram()
+        h.counts[:] = self.ages[vid]
+        h.max = float(self.age_max[vid])
+        return h
+
+    def summary(self, vid: int) -> dict:
+        """``LinkStats.summary()`` of the link from ``vid``."""
+        a = self.histogram(vid)
+        return {
+            "received": int(self.received[vid]), "lost": int(self.lost[vid]),
+            "deadline_misses": int(self.deadline_misses[vid]),
+            "sample_age_p50": a.percentile(50), "sample_age_p99": a.percentile(99),
+            "sample_age_max": a.max if a.count else 0.0,
+        }
+
+
+def age_bins(age: np.ndarray) -> np.ndarray:
+    """The :class:`AgeHistogram` bin of each age."""
+    age = np.asarray(age, float)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        log = np.floor(np.log10(age / LO) * PER_DECADE)
+    mid = 1 + np.minimum(BINS - 1, np.nan_to_num(log, nan=0.0, neginf=0.0, posinf=0.0)).astype(np.int64)
+    return np.where(~(age > 0.0), 0, np.where(age < LO, 1, np.where(age >= HI, BINS + 1, mid)))
