@@ -2,7 +2,9 @@
 
 Round trip: this process writes a 144-byte VehicleState on the ping topic,
 ``benchmarks.peer pong`` (another interpreter) echoes it, this process waits on a
-WaitSet for the echo; the next ping follows at once (ddsperf's ping mode).
+WaitSet for the echo; the next ping follows at once (ddsperf's ping mode). The
+``codec`` mode is the agents' own path (``comms.codec``: encode and write the
+sample, take it as a decoded batch); ``library`` is cyclonedds' ``write``/``take``.
 ddsperf (Debian's cyclonedds-tools) runs the same in C: ``ddsperf pong waitset``
 and ``ddsperf ping size 144 waitset``, with CYCLONEDDS_URI set to the same
 loopback-only configuration; its percentiles are reported per second, the
@@ -33,7 +35,7 @@ from cyclonedds.topic import Topic
 from skyflock.comms.codec import (
     encode_vehicle_state,
     swarm_state,
-    take_vehicle_states,
+    take_vehicle_batch,
     write_vehicle_state,
 )
 from skyflock.comms.compat import publication_matched, subscription_matched
@@ -83,9 +85,9 @@ def python_round_trip(mode: str, count: int) -> dict:
         rtt = []
         for i in range(count + 500):
             t = time.perf_counter()
-            if mode == "codec":
+            if mode == "codec":  # the agents' path: encode, write; take a batch, decode
                 write_vehicle_state(ep.writer, encode_vehicle_state(*fields(s)))
-                while not take_vehicle_states(ep.reader, 16):
+                while not len(take_vehicle_batch(ep.reader, 16).rows):
                     ep.wait(1.0)
             else:
                 ep.writer.write(s)

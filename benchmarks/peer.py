@@ -1,8 +1,8 @@
 """The second process of the DDS benchmarks: ``python -m benchmarks.peer pong|sink ...``.
 
 ``pong`` echoes every VehicleState from the ping topic onto the pong topic
-(``--mode codec``: skyflock.comms.codec; ``--mode library``: cyclonedds'
-``take``/``write``). ``sink`` counts the vehicle states that arrive (VehicleState
+(``--mode codec``: taken as a decoded batch by skyflock.comms.codec, the agents'
+path, and its bytes written back; ``--mode library``: cyclonedds' ``take``/``write``). ``sink`` counts the vehicle states that arrive (VehicleState
 samples, or the vehicles inside SwarmState samples) and prints one JSON line:
 how many, and the span between the first and the last arrival.
 Both join the benchmark's loopback-only domain by its discovery tag.
@@ -29,7 +29,7 @@ from cyclonedds.sub import DataReader
 from cyclonedds.topic import Topic
 from cyclonedds.util import duration
 
-from skyflock.comms.codec import encode_vehicle_state, take_vehicle_states, write_vehicle_state
+from skyflock.comms.codec import take_vehicle_batch, take_vehicle_states, write_vehicle_state
 from skyflock.comms.config import cyclone_xml
 from skyflock.comms.messages import SwarmState, VehicleState
 from skyflock.comms.qos import PROFILES
@@ -72,10 +72,9 @@ def pong(tag: str, mode: str, seconds: float) -> None:
         while time.monotonic() < end:
             if ep.wait(0.5) <= 0:
                 continue
-            if mode == "codec":
-                for s in take_vehicle_states(ep.reader, 16):
-                    if s.sample_info.valid_data:
-                        write_vehicle_state(ep.writer, encode_vehicle_state(*fields(s)))
+            if mode == "codec":  # the agents' receive path, then the sample's bytes back
+                for row in take_vehicle_batch(ep.reader, 16).rows:
+                    write_vehicle_state(ep.writer, row.tobytes())
             else:
                 for s in ep.reader.take(N=16):
                     if s.sample_info.valid_data:
