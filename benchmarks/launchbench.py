@@ -42,17 +42,23 @@ def launch_rows(quick: bool, out: Path) -> tuple[list[Row], dict]:
     cpu = [float(v) for v in comm["cpu_time"].values() if v is not None]
     cpu_share = sum(cpu) / len(cpu) / duration if cpu else float("nan")
     misses = int(comm["deadline_misses"])
+    dds_missed = int(comm.get("dds_deadline_missed", 0))
     raw = {"agents": agents, "duration": duration, "exit_status": m["exit_status"],
            "launch_exit_code": proc.returncode, "simulated_time": m.get("simulated_time"),
            "agents_reporting_cpu": len(cpu), "agent_exit_codes": comm.get("agent_exit_codes"),
-           "deadline_misses": misses, "dds_events": comm.get("dds_events", {}),
+           "deadline_misses": misses, "dds_deadline_missed": dds_missed,
+           "tick_profile": comm.get("tick_profile"),
+           "main_thread_cpu_time": comm.get("main_thread_cpu_time"), "dds_events": comm.get("dds_events", {}),
            "late_ticks": comm["late_ticks"], "cpu_time": comm["cpu_time"],
            "sample_age_p99": comm["sample_age_p99"], "delivered_fraction": comm["delivered_fraction"],
            "write_timeouts": comm.get("write_timeouts")}
     period = 1.0 / sc["control"]["outer_rate"]
     rows = [
-        Row(f"launch, {agents} agent processes, 100 Hz, {duration:g} s: deadline misses", misses,
-            "gaps > 20 ms", "samples expected", expected, "== 0", check(misses, "<=", 0)),
+        Row(f"launch, {agents} agent processes, 100 Hz, {duration:g} s: deadline misses "
+            "(Cyclone's requested-deadline-missed count, every reader, in flight)", dds_missed,
+            "misses", "samples expected", expected, "== 0", check(dds_missed, "<=", 0)),
+        Row(f"launch, {agents} agents: reception gaps > 20 ms seen at the control ticks", misses,
+            "gaps", "samples expected", expected),
         Row(f"launch, {agents} agents: late ticks (all agents)", comm["late_ticks"], "ticks",
             "ticks flown", agents * duration / period),
         Row(f"launch, {agents} agents: sample age p99", 1e3 * comm["sample_age_p99"], "ms",

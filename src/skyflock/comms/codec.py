@@ -95,6 +95,14 @@ def take_vehicle_states(reader, n: int = 1024) -> list:
     return out
 
 
+def column(rows: np.ndarray, name: str, dtype: type | None = None) -> np.ndarray:
+    """A column of a ``VEHICLE_DTYPE`` array as a contiguous, aligned, writable copy: the
+    one array type the compiled loops see, whether a take held one sample or many (one
+    row's view would be contiguous but read-only and unaligned: another specialization,
+    compiled at the first such take)."""
+    return np.require(rows[name], dtype, ["C", "A", "W", "O"])
+
+
 @dataclass
 class StateBatch:
     """What one take returned, for whole-batch processing.

@@ -17,6 +17,7 @@ import numpy as np
 
 from .ages import BINS, HI, LO, PER_DECADE, AgeHistogram
 from .batch_kernels import record_links, use_rows
+from .codec import column
 
 _NONE = -1  # no sequence number heard yet
 
@@ -48,9 +49,9 @@ class LinkTable:
         """:meth:`record` of the accepted rows (``ok``) of a ``codec.VEHICLE_DTYPE`` take,
         ages from samples stamped at ``keep_from`` or later, and each vehicle's newest state
         (stamp and the first ``known.shape[1]`` values) into ``known``, in one compiled loop."""
-        use_rows(np.ascontiguousarray(ok, np.bool_), np.ascontiguousarray(rows["vehicle_id"], np.int64),
-                 np.ascontiguousarray(rows["seq"], np.int64), np.ascontiguousarray(rows["stamp"]),
-                 np.ascontiguousarray(rows["values"]), float(keep_from), float(now),
+        use_rows(np.ascontiguousarray(ok, np.bool_), column(rows, "vehicle_id", np.int64),
+                 column(rows, "seq", np.int64), column(rows, "stamp"),
+                 column(rows, "values"), float(keep_from), float(now),
                  float(self.deadline), self.received, self.lost, self.deadline_misses,
                  self.last_seq, self.last_arrival, self.ages, self.age_max, known, known_stamp)
 

@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .batch_kernels import CHECKS, NO_WRITER, validate_rows
+from .codec import column
 from .messages import VehicleState
 
 REASONS = (
@@ -118,10 +119,10 @@ class SampleValidator:
         w = (np.zeros(n, np.uint64) if writers is None
              else np.array([x & _MASK for x in writers], np.uint64))
         validate_rows(
-            np.ascontiguousarray(rows["stamp"]), np.ascontiguousarray(rows["values"]),
-            np.ascontiguousarray(rows["vehicle_id"], np.int64),
-            np.ascontiguousarray(rows["seq"], np.int64), np.ascontiguousarray(rows["role"], np.int64),
-            np.ascontiguousarray(rows["mode"], np.int64), w, float(now), self.vehicles,
+            column(rows, "stamp"), column(rows, "values"),
+            column(rows, "vehicle_id", np.int64),
+            column(rows, "seq", np.int64), column(rows, "role", np.int64),
+            column(rows, "mode", np.int64), w, float(now), self.vehicles,
             self.own_id if self.own_id is not None else -1, self._leader,
             float(lim.position_bound), float(lim.speed_bound), float(lim.future_tolerance),
             MODES.stop, float(lim.rebind_after), self._last, self._owner, self._heard,

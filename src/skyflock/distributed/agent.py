@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 from cyclonedds.core import DDSException
 
+from ..comms.compat import requested_deadline_missed
 from ..comms.config import load_xml
 from ..comms.contracts import SwarmView
 from ..comms.channel import DelayChannel
@@ -133,10 +134,23 @@ class Agent:
         self.profile = TickProfile()
         self._writer: threading.Thread | None = None  # the checkpoint being written
         self.main_cpu: float | None = None
+        self.dds_deadline_missed = 0  # the reader's requested-deadline-missed count in flight
 
     # -- the loop --------------------------------------------------------------------------
     def run(self) -> str:
         s = self.s
+        # what exists now lives for the whole flight: keep the collector from walking it (a
+        # full collection of the imported libraries takes tens of ms, longer than a period;
+        # done before saying ready, as sixteen of them at the start would delay it), and let
+        # the checkpoint thread hand the interpreter back within 1 ms
+        gc.collect()
+        gc.freeze()
+        sys.setswitchinterval(0.001)
+        if self.is_leader:  # durable (transient local): followers find it when they match
+            f = s.formation
+            self.ep.config_writer.write(FormationConfig(
+                0, f.radius, f.spacing, f.center_gain, f.repulsion_gain, f.damping,
+                f.damping_mode, f.plane, f.altitude_offset, "ring"))
         if self.wait_start:
             self.out.mkdir(parents=True, exist_ok=True)
             (self.out / f"vehicle-{self.vid}.ready").touch()
@@ -147,12 +161,7 @@ class Agent:
             self.start_at = start
             if self.leader_link is not None:
                 self.leader_link.stronger_heard = self.start_at
-        if self.is_leader:
-            f = s.formation
-            self.ep.config_writer.write(FormationConfig(
-                0, f.radius, f.spacing, f.center_gain, f.repulsion_gain, f.damping,
-                f.damping_mode, f.plane, f.altitude_offset, "ring"))
-        else:
+        if not self.is_leader:
             self.config = self.ep.wait_config(max(CONFIG_WAIT, self.start_at - time.time()))
             if self.config is not None:  # the leader's word on the formation wins
                 c = self.config
@@ -169,20 +178,16 @@ class Agent:
         # hears the leader's tick before its own)
         phase = self.vid / s.vehicles * tick if s.dds.tick_phase == "staggered" else 0.0
         origin = self.start_at + phase
-        # what exists now lives for the whole flight: keep the collector from walking it (a
-        # full collection of the imported libraries takes tens of ms, longer than a period),
-        # and let the checkpoint thread hand the interpreter back within 1 ms
-        gc.collect()
-        gc.freeze()
-        sys.setswitchinterval(0.001)
         k0 = max(0, math.ceil((time.time() - origin) / tick)) if self.join else 0
         if k0:
             self.record_name = f"vehicle-{self.vid}-from{k0}"
         self._alloc((n_ticks - k0) // rec_every + 1)
         self._sleep_until(origin + k0 * tick)
         status = "completed"
-        last_flush = time.monotonic()
+        # checkpoints spread over the swarm too (each rewrites the records so far)
+        last_flush = time.monotonic() - CHECKPOINT * self.vid / s.vehicles
         cpu0, main0 = time.process_time(), time.thread_time()
+        missed0 = requested_deadline_missed(self.ep.reader) if self.ep.reader is not None else 0
         clock = time.perf_counter
         for k in range(k0, n_ticks):
             if self.stop:
@@ -222,6 +227,8 @@ class Agent:
             self.profile.add(c0, c1, c2, c3, c4, c5, c6)
             self._sleep_until(origin + (k + 1) * tick)
         self.main_cpu = time.thread_time() - main0
+        if self.ep.reader is not None:  # Cyclone's own count, at arrival, over the flight only
+            self.dds_deadline_missed = requested_deadline_missed(self.ep.reader) - missed0
         self.cpu = time.process_time() - cpu0
         self._flush(status)
         self.ep.close()
@@ -426,6 +433,7 @@ class Agent:
             "vehicle": self.vid, "status": status, "sent": self.sent,
             "late_ticks": self.late_ticks, "cpu_time": getattr(self, "cpu", None),
             "main_thread_cpu_time": self.main_cpu, "tick_profile": self.profile.summary(),
+            "dds_deadline_missed": self.dds_deadline_missed,
             "write_timeouts": self.write_timeouts, "prediction_error_max": self.pe_max,
             "sigma_max": self.sigma_max, "sigma_rate_max": self.sigma_rate_max,
             "rejected": dict(self.validator.rejected), "dds_events": dict(self.events),

@@ -49,9 +49,15 @@ class Action:
 def warm_kernels(s: Scenario) -> None:
     """Compile (or load) the agents' Numba kernels once here, so the agents find them in the
     cache: otherwise each compiles them at once (about 7 s alone, far longer side by side).
-    An agent calls it too, before its first tick, to load them from the cache."""
-    from ..sim.kernel import HAVE_NUMBA
+    An agent calls it too, before its first tick, to load them from the cache: every call
+    below has the argument types of the agent's own call."""
+    from ..comms.batch_kernels import keep_newest
+    from ..comms.codec import VEHICLE_DTYPE, encode_vehicle_state
     from ..comms.contracts import SwarmView
+    from ..comms.links import LinkTable
+    from ..comms.validate import SampleValidator
+    from ..sim.kernel import HAVE_NUMBA
+    from ..sim.outer_kernel import outer_params, record_after, record_before
     from ..sim.setup import build_trajectory, initial_state
     from ..sim.stepper import FollowerGuard, InnerLoop, follower_acceleration
 
@@ -62,14 +68,11 @@ def warm_kernels(s: Scenario) -> None:
     view = SwarmView(leader_position=full[None, 0, 0:3], leader_velocity=np.zeros((1, 3)),
                      leader_acceleration=np.zeros((1, 3)), leader_age=np.zeros(1),
                      leader_fresh=np.ones(1, bool), peer_position=full[None, 1:, 0:3])
-    guard.update(s, st[:, 0:3], view.leader_age, 0.01)
-    inner.set_acceleration(st, follower_acceleration(s, st, view, guard))
+    prm = outer_params(s, s.l1.adaptation_rate) if HAVE_NUMBA else None
+    guard.update(s, st[:, 0:3], view.leader_age, 1.0 / s.control.outer_rate, prm=prm)
+    inner.set_acceleration(st, follower_acceleration(s, st, view, guard, prm))
     inner.run(st.copy(), 1)
     # the receive path: one encoded sample through the validator and the link table
-    from ..comms.codec import VEHICLE_DTYPE, encode_vehicle_state
-    from ..comms.links import LinkTable
-    from ..comms.validate import SampleValidator
-
     p = full[0].tolist()
     rows = np.frombuffer(encode_vehicle_state(0, 1, 0.0, p[0:3], p[3:6], [0.0] * 3, p[6:9],
                                               p[9:12], 0, 0), VEHICLE_DTYPE)
@@ -78,15 +81,10 @@ def warm_kernels(s: Scenario) -> None:
     table.record(rows["vehicle_id"], rows["seq"], rows["stamp"], 0.0, np.ones(1, bool))
     table.record_and_keep(np.ones(1, bool), rows, 0.0, 0.0, np.zeros((s.vehicles, 9)),
                           np.zeros(s.vehicles))
-    from ..comms.batch_kernels import keep_newest
-
     keep_newest(np.zeros((1, 9)), np.zeros(1), np.zeros(1, np.int64), np.ones(1), np.ones((1, 9)))
-    if HAVE_NUMBA:  # the agents' record terms
-        from ..sim.outer_kernel import outer_params, record_after, record_before
-
-        prm, one = outer_params(s, s.l1.adaptation_rate), np.zeros(1)
-        record_before(prm, st, np.zeros((1, 3)), np.zeros(0), one)
-        z = np.zeros((1, 3))
+    if prm is not None:  # the agents' record terms
+        one, z = np.zeros(1), np.zeros((1, 3))
+        record_before(prm, st, z, np.zeros(0), one)
         record_after(prm, True, np.eye(3), z, z, z, z, one, one.copy())
 
 
@@ -253,6 +251,7 @@ def _merge_stats(s: Scenario, stats: dict) -> dict:
     ages = AgeHistogram()
     sent = received = lost = late = timeouts = 0
     cpu, main_cpu, profile = {}, {}, {}
+    dds_missed = 0
     fs = 0.0
     for vid, st in stats.items():
         sent += st["sent"]
@@ -260,6 +259,7 @@ def _merge_stats(s: Scenario, stats: dict) -> dict:
         timeouts += st.get("write_timeouts", 0)
         cpu[str(vid)] = st["cpu_time"]
         main_cpu[str(vid)] = st.get("main_thread_cpu_time")
+        dds_missed += st.get("dds_deadline_missed", 0)
         if st.get("tick_profile"):
             profile[str(vid)] = st["tick_profile"]
         fs += st["failsafe_time"]
@@ -279,6 +279,7 @@ def _merge_stats(s: Scenario, stats: dict) -> dict:
         "delivered_fraction": received / (received + lost) if received + lost else None,
         "sample_age_p50": ages.percentile(50), "sample_age_p99": ages.percentile(99),
         "deadline_misses": sum(ls.get("deadline_misses", 0) for ls in links.values()),
+        "dds_deadline_missed": dds_missed,
         "rejected": rejected, "dds_events": events, "late_ticks": late, "write_timeouts": timeouts, "cpu_time": cpu,
         "main_thread_cpu_time": main_cpu, "tick_profile": profile, "failsafe_time": fs, "links": links,
     }
