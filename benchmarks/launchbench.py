@@ -9,11 +9,15 @@ or more late), CPU time per agent, and the p99 age of the samples used.
 
 from __future__ import annotations
 
+import glob
 import json
+import os
 import shutil
 import subprocess
 import sys
 from pathlib import Path
+
+import numpy as np
 
 from .common import Row, check
 
@@ -29,8 +33,10 @@ def launch_rows(quick: bool, out: Path) -> tuple[list[Row], dict]:
            "--no-plots"]
     for o in QUICK if quick else []:
         cmd += ["--set", o]
+    steal0 = _steal_seconds()
     proc = subprocess.run(cmd, check=False, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
                           text=True)
+    steal = _steal_seconds() - steal0
     if not (run_dir / "metrics.json").exists():
         raise RuntimeError(f"skyflock launch wrote no metrics (exit {proc.returncode}): "
                            f"{proc.stderr.strip()[-300:]}")
@@ -53,6 +59,8 @@ def launch_rows(quick: bool, out: Path) -> tuple[list[Row], dict]:
            "sample_age_p99": comm["sample_age_p99"], "delivered_fraction": comm["delivered_fraction"],
            "write_timeouts": comm.get("write_timeouts")}
     period = 1.0 / sc["control"]["outer_rate"]
+    stalls, worst = swarm_stalls(run_dir / "agents", period)
+    raw.update(steal_seconds=steal, swarm_stalls=stalls, worst_lateness_outside_stalls=worst)
     rows = [
         Row(f"launch, {agents} agent processes, 100 Hz, {duration:g} s: deadline misses "
             "(Cyclone's requested-deadline-missed count, every reader, in flight)", dds_missed,
@@ -67,7 +75,53 @@ def launch_rows(quick: bool, out: Path) -> tuple[list[Row], dict]:
             sum(1 for c in (comm.get("agent_exit_codes") or {}).values() if c == 0), "agents",
             "agents launched", agents),
     ]
+    rows += [
+        Row(f"launch, {agents} agents: swarm-wide stalls (half the agents or more a period "
+            "late in the same tick)", stalls, "ticks", "ticks of the run",
+            duration / period),
+        Row(f"launch, {agents} agents: latest tick start outside those stalls", 1e3 * worst, "ms",
+            "control period", 1e3 * period),
+        Row(f"launch, {agents} agents: CPU time the hypervisor took from this machine during "
+            "the launch (steal, /proc/stat)", steal, "CPU-s", "CPU-s of the launch's wall time",
+            agents and (m.get("wall_time") or float("nan")) * (os.cpu_count() or 1)),
+    ]
     if cpu:  # agents the launcher had to kill report no CPU time
         rows.insert(2, Row(f"launch, {agents} agents: CPU per agent ({len(cpu)} of {agents} "
                            "reported)", cpu_share, "of one core", "one core", 1.0))
     return rows, raw
+
+
+def _steal_seconds() -> float:
+    """CPU time stolen from this (virtual) machine so far, all CPUs [s] (0 off Linux)."""
+    try:
+        with open("/proc/stat") as f:
+            fields = f.readline().split()
+    except OSError:
+        return 0.0
+    return int(fields[8]) / os.sysconf("SC_CLK_TCK") if len(fields) > 8 else 0.0
+
+
+def swarm_stalls(agents_dir: Path, period: float) -> tuple[int, float]:
+    """Moments at which half the agents or more were a period or more late within the same
+    two periods of wall time (the whole machine paused), and the latest tick start [s]
+    away from those moments (five periods either side left out: the agents catch up)."""
+    start = json.loads((agents_dir / "start.json").read_text())["start_at"]
+    agents = []
+    for f in sorted(glob.glob(str(agents_dir / "vehicle-*.npz"))):
+        d = np.load(f)
+        lateness = d["wall"] - d["times"] - start
+        lateness -= np.median(lateness)  # the vehicle's phase in the period
+        agents.append((np.floor((d["wall"] - start) / period).astype(np.int64), lateness))
+    slots = int(max(s.max() for s, _ in agents)) + 2
+    late_agents = np.zeros(slots, np.int64)
+    for slot, lateness in agents:
+        hit = np.zeros(slots, bool)
+        for shift in (0, 1):  # a late tick counts in its own slot and the next
+            hit[np.clip(slot[lateness >= period] + shift, 0, slots - 1)] = True
+        late_agents += hit
+    stalled = late_agents >= len(agents) / 2
+    starts = np.flatnonzero(stalled & ~np.r_[False, stalled[:-1]])  # one count per pause
+    near = np.convolve(stalled, np.ones(11), "same") > 0
+    worst = max((float(lat[~near[np.clip(slot, 0, slots - 1)]].max(initial=-np.inf))
+                 for slot, lat in agents), default=float("nan"))
+    return len(starts), worst

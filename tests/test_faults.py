@@ -248,3 +248,17 @@ def test_launched_agents_apply_the_delay(tmp_path: Path) -> None:
     c = res.comm
     assert res.exit_status == "completed" and c["lost"] == 0
     assert 0.04 <= c["sample_age_p50"] * 1.012 < 0.07
+
+
+def test_agents_count_cyclones_deadline_misses_in_flight(tmp_path: Path) -> None:
+    """A follower whose peer is SIGKILLed mid-flight counts the peer's missed 20 ms deadline
+    (Cyclone's requested-deadline-missed status), as the 16-agent benchmark reads it."""
+    src = str(Path(__file__).resolve().parent.parent / "scenarios" / "bench-launch16.toml")
+    ov = ["followers=2", "duration=6", "formation.radius=3", "initial.radius=5"]
+    s = load(src, ov)
+    out = tmp_path / "dl"
+    res = launch(s, src, ov, out, actions=[Action(3.0, 2, "kill")])
+    st = json.loads((out / "agents" / "vehicle-1.json").read_text())
+    assert st["status"] == "completed"
+    assert st["dds_deadline_missed"] >= 1  # vehicle 2's instance fell silent at 3 s
+    assert res.comm["dds_deadline_missed"] >= st["dds_deadline_missed"]

@@ -225,7 +225,8 @@ class Agent:
                 last_flush = time.monotonic()
             c6 = clock()
             self.profile.add(c0, c1, c2, c3, c4, c5, c6)
-            self._sleep_until(origin + (k + 1) * tick)
+            if k + 1 < n_ticks:  # after the last tick the flight is over: no wait
+                self._sleep_until(origin + (k + 1) * tick)
         self.main_cpu = time.thread_time() - main0
         if self.ep.reader is not None:  # Cyclone's own count, at arrival, over the flight only
             self.dds_deadline_missed = requested_deadline_missed(self.ep.reader) - missed0
