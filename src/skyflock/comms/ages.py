@@ -14,6 +14,8 @@ import math
 
 import numpy as np
 
+from ..sim.kernel import njit
+
 LO, HI = 1e-6, 1e3  # [s] range of the log bins
 PER_DECADE = 100
 BINS = int(round(math.log10(HI / LO) * PER_DECADE))
@@ -65,7 +67,9 @@ class AgeHistogram:
         return h
 
 
-def _bin(age: float) -> int:
+@njit(cache=True)
+def _bin(age):
+    """The bin of an age [s] (compiled: the agents' link statistics call it in their loop)."""
     if not age > 0.0:
         return 0
     if age < LO:

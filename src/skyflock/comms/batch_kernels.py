@@ -13,7 +13,7 @@ from __future__ import annotations
 import math
 
 from ..sim.kernel import njit
-from .ages import BINS, HI, LO, PER_DECADE
+from .ages import _bin
 
 # validate_rows codes: 0 accepted, else 1 + index in this order (SampleValidator's precedence:
 # the per-sample tests of _reason, its sequence test, then the writer's ownership)
@@ -84,18 +84,6 @@ def validate_rows(stamp, values, vid, seq, role, mode, writer, now, vehicles, ow
 
 
 @njit(cache=True)
-def age_bin(age):
-    """``ages._bin`` (the same arithmetic)."""
-    if not age > 0.0:
-        return 0
-    if age < LO:
-        return 1
-    if age >= HI:
-        return BINS + 1
-    return 1 + min(BINS - 1, int(math.log10(age / LO) * PER_DECADE))
-
-
-@njit(cache=True)
 def _record_one(v, seq, stamp, keep_age, now, deadline, received, lost, misses, last_seq,
                 last_arrival, ages, age_max):
     last = last_seq[v]
@@ -108,7 +96,7 @@ def _record_one(v, seq, stamp, keep_age, now, deadline, received, lost, misses, 
     received[v] += 1
     if keep_age:
         age = now - stamp
-        ages[v, age_bin(age)] += 1
+        ages[v, _bin(age)] += 1
         if age > age_max[v]:
             age_max[v] = age
 

@@ -83,16 +83,17 @@ def take_vehicle_states(reader, n: int = 1024) -> list:
     """``reader.take(N=n)`` for a ``VehicleState`` reader, decoded by :func:`decode_vehicle_state`."""
     if ddspy_take is None:
         return reader.take(N=n)
-    ret = take_serialized(reader, n)  # comms.compat: the 11.x and the 0.10 signature
-    out = []
-    for data, info in ret:
-        if info.valid_data:
-            s = decode_vehicle_state(data)
-            s.sample_info = info
-            out.append(s)
-        else:
-            out.append(invalid_sample(VehicleState, data, info))
-    return out
+    # comms.compat: the 11.x and the 0.10 signature
+    return [_decoded(data, info) for data, info in take_serialized(reader, n)]
+
+
+def _decoded(data: bytes, info) -> object:
+    """One taken sample as ``reader.take()`` gives it: a VehicleState, or a notice."""
+    if not info.valid_data:
+        return invalid_sample(VehicleState, data, info)
+    s = decode_vehicle_state(data)
+    s.sample_info = info
+    return s
 
 
 def column(rows: np.ndarray, name: str, dtype: type | None = None) -> np.ndarray:
@@ -127,12 +128,8 @@ def take_vehicle_batch(reader, n: int = 1024) -> StateBatch:
         if info.valid_data and data[:2] == XCDR1_LE[:2] and len(data) in (_BODY, VEHICLE_STATE.size):
             fast.append(data if len(data) == VEHICLE_STATE.size else data + b"\0\0")
             writers.append(info.publication_handle)
-        elif info.valid_data:
-            smp = decode_vehicle_state(data)
-            smp.sample_info = info
-            others.append(smp)
         else:
-            others.append(invalid_sample(VehicleState, data, info))
+            others.append(_decoded(data, info))
     rows = np.frombuffer(b"".join(fast), VEHICLE_DTYPE) if fast else np.zeros(0, VEHICLE_DTYPE)
     return StateBatch(rows, writers, others)
 
