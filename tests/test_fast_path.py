@@ -180,3 +180,26 @@ def test_compiled_follower_law_and_thrust_equal_reference(over: list[str]) -> No
         ref_il.set_acceleration(x, acc)
         assert_allclose(fast_il.thrust, ref_il.thrust, rtol=1e-12, atol=1e-12)
         assert_allclose(fast_il.euler_des, ref_il.euler_des, rtol=0, atol=1e-12)
+
+
+@pytest.mark.skipif(not HAVE_NUMBA, reason="the compiled guard needs Numba")
+@fast(60)
+@given(st.sampled_from(["hold", "land"]),
+       st.lists(st.lists(st.floats(0.0, 0.5) | st.just(math.inf), min_size=3, max_size=3),
+                min_size=1, max_size=12))
+def test_compiled_guard_is_the_numpy_guard(action, ages) -> None:
+    """FollowerGuard.update with the agents' ``prm`` (compiled) = without it (NumPy)."""
+    from skyflock.sim.outer_kernel import outer_params
+    from skyflock.sim.stepper import FollowerGuard
+
+    s = load("paper-fig6", [f"failsafe.action={action}"])
+    prm, dt = outer_params(s, s.l1.adaptation_rate), 1.0 / s.control.outer_rate
+    a, b = FollowerGuard(3), FollowerGuard(3)
+    pos = np.random.default_rng(3).normal(size=(3, 3)) + [0.0, 0.0, 5.0]
+    for age in ages:
+        pos += 0.01
+        ma = a.update(s, pos, np.array(age), dt)
+        mb = b.update(s, pos, np.array(age), dt, prm=prm)
+        assert ma.tolist() == mb.tolist()
+        assert_allclose(b.hold_pos, a.hold_pos, atol=1e-12)
+    assert math.isclose(a.failsafe_time, b.failsafe_time, abs_tol=1e-12)

@@ -6,9 +6,8 @@ import numpy as np
 from hypothesis import given
 from hypothesis import strategies as st
 
-from skyflock.comms.ages import _bin
 from skyflock.comms.dds import LinkStats
-from skyflock.comms.links import LinkTable, age_bins
+from skyflock.comms.links import LinkTable
 from strategies import fast
 
 _sample = st.tuples(st.integers(0, 3), st.integers(0, 12), st.floats(-0.5, 2.0),
@@ -33,13 +32,6 @@ def test_link_table_equals_link_stats(takes, deadline) -> None:
     for i in range(4):
         assert table.summary(i) == stats[i].summary()
         assert np.array_equal(table.histogram(i).counts, stats[i].ages.counts)
-
-
-def test_age_bins_match_the_histogram() -> None:
-    """Edge ages (zero, negative, below 1 us, above 1000 s, NaN) land where AgeHistogram puts them."""
-    ages = np.concatenate([[0.0, -1.0, 1e-7, 1e-6, 999.9, 1e3, 5e3, np.nan, np.inf],
-                           np.random.default_rng(1).uniform(1e-6, 10.0, 5000)])
-    assert age_bins(ages).tolist() == [_bin(a) for a in ages]
 
 
 @fast(100)

@@ -15,7 +15,7 @@ import math
 
 import numpy as np
 
-from .ages import BINS, HI, LO, PER_DECADE, AgeHistogram
+from .ages import BINS, AgeHistogram
 from .batch_kernels import record_links, use_rows
 from .codec import column
 
@@ -76,12 +76,3 @@ class LinkTable:
             "sample_age_p50": a.percentile(50), "sample_age_p99": a.percentile(99),
             "sample_age_max": a.max if a.count else 0.0,
         }
-
-
-def age_bins(age: np.ndarray) -> np.ndarray:
-    """The :class:`AgeHistogram` bin of each age."""
-    age = np.asarray(age, float)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        log = np.floor(np.log10(age / LO) * PER_DECADE)
-    mid = 1 + np.minimum(BINS - 1, np.nan_to_num(log, nan=0.0, neginf=0.0, posinf=0.0)).astype(np.int64)
-    return np.where(~(age > 0.0), 0, np.where(age < LO, 1, np.where(age >= HI, BINS + 1, mid)))

@@ -20,7 +20,6 @@ import json
 import math
 import signal
 import sys
-import threading
 import time
 from collections import Counter
 from pathlib import Path
@@ -38,43 +37,22 @@ from ..comms.links import LinkTable
 from ..comms.messages import FormationConfig
 from ..comms.qos import PROFILES
 from ..comms.validate import SampleValidator, ValidationLimits
-from ..control import lyapunov_value
-from ..dynamics import EULER, POS
-from ..dynamics.rotations import wrap_angle
+from ..dynamics import POS
 from ..formation import FormationParams
 from ..scenarios.model import Scenario
 from ..security import vehicle_security
 from ..sim.kernel import HAVE_NUMBA
 from ..sim.modes import Mode
-from ..sim.outer_kernel import outer_params, record_after, record_before
+from ..sim.outer_kernel import outer_params
 from ..sim.setup import build_trajectory, initial_state
 from ..sim.stepper import FollowerGuard, InnerLoop, follower_acceleration, leader_acceleration
 from ..trajectories.paths import Rejoin
 from .endpoint import VehicleEndpoint
 from .failover import LeaderLink, leader_topic
+from .recorder import Recorder, TickProfile
 
 CHECKPOINT = 5.0  # [s] wall time between record flushes
 CONFIG_WAIT = 10.0  # [s] a follower waits this long for the leader's FormationConfig
-
-
-class TickProfile:
-    """Wall time of each part of the control tick, summed over the run (cheap to keep)."""
-
-    PARTS = ("publish", "receive", "command", "physics", "record", "checkpoint")
-
-    def __init__(self) -> None:
-        self.total = [0.0] * len(self.PARTS)
-        self.ticks = 0
-
-    def add(self, *clock: float) -> None:
-        for i in range(len(self.PARTS)):
-            self.total[i] += clock[i + 1] - clock[i]
-        self.ticks += 1
-
-    def summary(self) -> dict:
-        """Mean microseconds per tick of each part."""
-        n = max(self.ticks, 1)
-        return {"ticks": self.ticks, **{p: 1e6 * t / n for p, t in zip(self.PARTS, self.total)}}
 
 
 class Agent:
@@ -132,7 +110,6 @@ class Agent:
         self.leader_age = math.nan  # [s] age of the leader data used at the last tick
         self.leader_id = 0  # the vehicle whose state is the formation's centre
         self.profile = TickProfile()
-        self._writer: threading.Thread | None = None  # the checkpoint being written
         self.main_cpu: float | None = None
         self.dds_deadline_missed = 0  # the reader's requested-deadline-missed count in flight
 
@@ -181,7 +158,9 @@ class Agent:
         k0 = max(0, math.ceil((time.time() - origin) / tick)) if self.join else 0
         if k0:
             self.record_name = f"vehicle-{self.vid}-from{k0}"
-        self._alloc((n_ticks - k0) // rec_every + 1)
+        self.recorder = Recorder(s, self.inner, (n_ticks - k0) // rec_every + 1, self.out,
+                                 self.record_name)
+        self.prm = outer_params(s, s.l1.adaptation_rate) if HAVE_NUMBA else None
         self._sleep_until(origin + k0 * tick)
         status = "completed"
         # checkpoints spread over the swarm too (each rewrites the records so far)
@@ -215,7 +194,10 @@ class Agent:
             self.sigma_max = max(self.sigma_max, info.sigma_max)
             self.sigma_rate_max = max(self.sigma_rate_max, info.sigma_rate_max)
             if k % rec_every == 0:
-                self._record(t, before, info)
+                self.recorder.record(t, before, info, int(self.mode), self.tick_wall,
+                                     self.leader_age,
+                                     self.vid if self.leading else self.leader_id,
+                                     self.ref[0] if self.leading else None)
             if not math.isfinite(float(self.state.sum())):  # NaN/inf anywhere (or overflow)
                 status = f"diverged at t={t:.2f} s"
                 break
@@ -359,76 +341,13 @@ class Agent:
             self.ref = self.traj.sample(t)
             self.a_des = leader_acceleration(self.s, self.state, self.ref)
         else:
-            prm = self._terms[0] if self._terms else None
             self.mode = Mode(int(self.guard.update(self.s, self.state[:, POS], view.leader_age,
-                                                   tick, prm=prm)[0]))
-            self.a_des = follower_acceleration(self.s, self.state, view, self.guard, prm)
+                                                   tick, prm=self.prm)[0]))
+            self.a_des = follower_acceleration(self.s, self.state, view, self.guard, self.prm)
         self.inner.set_acceleration(self.state, self.a_des)
 
-    # -- records ---------------------------------------------------------------------------
-    def _alloc(self, n: int) -> None:
-        self.r = 0
-        self._terms = None
-        if HAVE_NUMBA:
-            prm = outer_params(self.s, self.s.l1.adaptation_rate)
-            pmat = self.inner.design.p if self.inner.is_l1 else np.zeros((3, 3))
-            self._terms = (prm, np.ascontiguousarray(pmat, dtype=float), np.zeros(1), np.zeros(1),
-                           np.zeros(1), np.zeros(0))
-        self.rec = {
-            "times": np.zeros(n), "states": np.zeros((n, 12)), "modes": np.zeros(n, np.int8),
-            "reference": np.full((n, 3), np.nan), "prediction_error": np.zeros(n),
-            "attitude_error": np.zeros(n), "lyapunov": np.zeros(n),
-            "leader_age": np.full(n, np.nan), "wall": np.zeros(n),
-            "leader_id": np.full(n, -1, np.int32),
-        }
-
-    def _record(self, t: float, state: np.ndarray, info) -> None:
-        if self.r >= len(self.rec["times"]):
-            return
-        i, inner = self.r, self.inner
-        self.rec["times"][i] = t
-        self.rec["states"][i] = state[0]
-        self.rec["modes"][i] = int(self.mode)
-        self.rec["wall"][i] = self.tick_wall
-        self.rec["leader_age"][i] = self.leader_age
-        self.rec["leader_id"][i] = self.vid if self.leading else self.leader_id
-        if self.leading:
-            self.rec["reference"][i] = self.ref[0]
-        if self._terms is not None:  # the lockstep engine's compiled record terms
-            prm, pmat, pe, lyap, att, no_radius = self._terms
-            record_before(prm, state, inner.euler_des, no_radius, att)
-            record_after(prm, inner.is_l1, pmat, info.first_x_tilde, info.first_theta_hat,
-                         info.first_sigma_hat, info.first_sigma, pe, lyap)
-            self.rec["prediction_error"][i] = pe[0]
-            self.rec["attitude_error"][i] = att[0]
-            self.rec["lyapunov"][i] = lyap[0]
-        else:
-            self.rec["prediction_error"][i] = float(np.max(np.abs(info.first_x_tilde)))
-            self.rec["attitude_error"][i] = float(np.linalg.norm(
-                wrap_angle(inner.euler_des - state[:, EULER]), axis=1)[0])
-            if inner.is_l1:
-                self.rec["lyapunov"][i] = float(lyapunov_value(
-                    inner.design, info.first_x_tilde, info.first_theta_hat, info.first_sigma_hat,
-                    np.zeros((1, 3)), info.first_sigma)[0])
-        self.r += 1
-
     def _flush(self, status: str, wait: bool = True) -> None:
-        """Write the records and statistics (atomically: a killed agent leaves the last set).
-
-        ``wait=False`` (the checkpoints of a running agent): the main thread only copies
-        what is to be written; a thread writes it, so the tick after is not late.
-        """
-        if self._writer is not None:
-            self._writer.join()  # one checkpoint at a time, in order
-            self._writer = None
-        job = self._snapshot(status)
-        if wait:
-            _write_records(*job)
-        else:
-            self._writer = threading.Thread(target=_write_records, args=job, daemon=True)
-            self._writer.start()
-
-    def _snapshot(self, status: str) -> tuple:
+        """Write the records and statistics (a running agent's checkpoints: ``wait=False``)."""
         ll = self.leader_link
         stats = {
             "vehicle": self.vid, "status": status, "sent": self.sent,
@@ -444,26 +363,7 @@ class Agent:
             "handbacks": list(ll.handbacks) if ll else [],
         }
         links = {f"{i}->{self.vid}": copy.deepcopy(ls) for i, ls in ll.links.items()} if ll else {}
-        return (self.out, self.record_name, {k: v[: self.r].copy() for k, v in self.rec.items()},
-                stats, self.links.copy(), self.sources, links)
-
-
-def _write_records(out: Path, name: str, rec: dict, stats: dict, table: LinkTable,
-                   sources: list[int], leader_links: dict) -> None:
-    """``name``.npz and ``name``.json in ``out``, each replaced in one rename."""
-    out.mkdir(parents=True, exist_ok=True)
-    base = out / name
-    tmp = base.with_suffix(".tmp.npz")
-    np.savez(tmp, **rec)
-    tmp.replace(base.with_suffix(".npz"))
-    vid = stats["vehicle"]
-    stats = {**stats,
-             "links": {f"{i}->{vid}": table.summary(i) for i in sources},
-             "leader_links": {k: ls.summary() for k, ls in leader_links.items()},
-             "ages": {str(i): table.histogram(i).to_json() for i in sources}}
-    jtmp = base.with_suffix(".tmp.json")
-    jtmp.write_text(json.dumps(stats))
-    jtmp.replace(base.with_suffix(".json"))
+        self.recorder.write(stats, self.links, self.sources, links, wait)
 
 
 def _instance_state(smp) -> str:

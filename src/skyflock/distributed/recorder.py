@@ -1,0 +1,138 @@
+"""An agent's records: what it flew, tick by tick, and how its ticks went.
+
+:class:`Recorder` keeps the decimated time series of one vehicle in arrays sized
+for the flight (state, mode, reference, prediction error, attitude error,
+Lyapunov value, leader age, leader id, wall time of the tick) and writes them,
+with the statistics the agent hands it, as ``NAME.npz`` and ``NAME.json``: each
+replaced in one rename, so a killed agent leaves its last complete set. A
+running agent's checkpoints are written by a thread from copies, so the tick
+after one is not late. :class:`TickProfile` sums the wall time of each part of
+the control tick.
+"""
+
+from __future__ import annotations
+
+import json
+import threading
+from pathlib import Path
+
+import numpy as np
+
+from ..comms.links import LinkTable
+from ..control import lyapunov_value
+from ..dynamics import EULER
+from ..dynamics.rotations import wrap_angle
+from ..scenarios.model import Scenario
+from ..sim.kernel import HAVE_NUMBA
+from ..sim.outer_kernel import outer_params, record_after, record_before
+from ..sim.stepper import InnerLoop
+
+
+class TickProfile:
+    """Wall time of each part of the control tick, summed over the run (cheap to keep)."""
+
+    PARTS = ("publish", "receive", "command", "physics", "record", "checkpoint")
+
+    def __init__(self) -> None:
+        self.total = [0.0] * len(self.PARTS)
+        self.ticks = 0
+
+    def add(self, *clock: float) -> None:
+        for i in range(len(self.PARTS)):
+            self.total[i] += clock[i + 1] - clock[i]
+        self.ticks += 1
+
+    def summary(self) -> dict:
+        """Mean microseconds per tick of each part."""
+        n = max(self.ticks, 1)
+        return {"ticks": self.ticks, **{p: 1e6 * t / n for p, t in zip(self.PARTS, self.total)}}
+
+
+class Recorder:
+    """The records of vehicle ``vid``: ``n`` rows at most, written to ``out``/``name``."""
+
+    def __init__(self, s: Scenario, inner: InnerLoop, n: int, out: Path, name: str) -> None:
+        self.inner, self.out, self.name = inner, out, name
+        self.r = 0
+        self._terms = None  # the lockstep engine's compiled record terms and their buffers
+        if HAVE_NUMBA:
+            pmat = inner.design.p if inner.is_l1 else np.zeros((3, 3))
+            self._terms = (outer_params(s, s.l1.adaptation_rate),
+                           np.ascontiguousarray(pmat, dtype=float), np.zeros(1), np.zeros(1),
+                           np.zeros(1), np.zeros(0))
+        self.rec = {
+            "times": np.zeros(n), "states": np.zeros((n, 12)), "modes": np.zeros(n, np.int8),
+            "reference": np.full((n, 3), np.nan), "prediction_error": np.zeros(n),
+            "attitude_error": np.zeros(n), "lyapunov": np.zeros(n),
+            "leader_age": np.full(n, np.nan), "wall": np.zeros(n),
+            "leader_id": np.full(n, -1, np.int32),
+        }
+        self._writer: threading.Thread | None = None  # the checkpoint being written
+
+    def record(self, t: float, state: np.ndarray, info, mode: int, wall: float,
+               leader_age: float, leader_id: int, reference: np.ndarray | None) -> None:
+        """One row: ``state`` (1, 12) before the step whose ``info`` the inner loop gave."""
+        if self.r >= len(self.rec["times"]):
+            return
+        i, inner, rec = self.r, self.inner, self.rec
+        rec["times"][i] = t
+        rec["states"][i] = state[0]
+        rec["modes"][i] = mode
+        rec["wall"][i] = wall
+        rec["leader_age"][i] = leader_age
+        rec["leader_id"][i] = leader_id
+        if reference is not None:
+            rec["reference"][i] = reference
+        if self._terms is not None:
+            prm, pmat, pe, lyap, att, no_radius = self._terms
+            record_before(prm, state, inner.euler_des, no_radius, att)
+            record_after(prm, inner.is_l1, pmat, info.first_x_tilde, info.first_theta_hat,
+                         info.first_sigma_hat, info.first_sigma, pe, lyap)
+            rec["prediction_error"][i] = pe[0]
+            rec["attitude_error"][i] = att[0]
+            rec["lyapunov"][i] = lyap[0]
+        else:
+            rec["prediction_error"][i] = float(np.max(np.abs(info.first_x_tilde)))
+            rec["attitude_error"][i] = float(np.linalg.norm(
+                wrap_angle(inner.euler_des - state[:, EULER]), axis=1)[0])
+            if inner.is_l1:
+                rec["lyapunov"][i] = float(lyapunov_value(
+                    inner.design, info.first_x_tilde, info.first_theta_hat, info.first_sigma_hat,
+                    np.zeros((1, 3)), info.first_sigma)[0])
+        self.r += 1
+
+    def write(self, stats: dict, table: LinkTable, sources: list[int], leader_links: dict,
+              wait: bool = True) -> None:
+        """The records so far and ``stats`` (with the link table's summaries added).
+
+        ``wait=False`` (the checkpoints of a running agent): only copies are made here; a
+        thread writes them. ``stats`` and ``leader_links`` must not change afterwards.
+        """
+        if self._writer is not None:
+            self._writer.join()  # one checkpoint at a time, in order
+            self._writer = None
+        job = (self.out, self.name, {k: v[: self.r].copy() for k, v in self.rec.items()}, stats,
+               table.copy(), list(sources), leader_links)
+        if wait:
+            _write_records(*job)
+        else:
+            self._writer = threading.Thread(target=_write_records, args=job, daemon=True)
+            self._writer.start()
+
+
+def _write_records(out: Path, name: str, rec: dict, stats: dict, table: LinkTable,
+                   sources: list[int], leader_links: dict) -> None:
+    """``name``.npz and ``name``.json in ``out``, each replaced in one rename."""
+    out.mkdir(parents=True, exist_ok=True)
+    base = out / name
+    tmp = base.with_suffix(".tmp.npz")
+    np.savez(tmp, **rec)
+    tmp.replace(base.with_suffix(".npz"))
+    vid = stats["vehicle"]
+    stats = {**stats,
+             "links": {f"{i}->{vid}": table.summary(i) for i in sources},
+             "leader_links": {k: ls.summary() for k, ls in leader_links.items()},
+             "ages": {str(i): table.histogram(i).to_json() for i in sources}}
+    jtmp = base.with_suffix(".tmp.json")
+    jtmp.write_text(json.dumps(stats))
+    jtmp.replace(base.with_suffix(".json"))
