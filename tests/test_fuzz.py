@@ -145,7 +145,7 @@ def test_hostile_writer_spamming_leaves_the_formation_converged(tmp_path) -> Non
     try:
         assert wait_until(lambda: tr.readers[1].get_subscription_matched_status().current_count >= 4,
                           timeout=15)
-        time.sleep(0.5)  # it is already spamming when the run starts
+        time.sleep(1.5)  # it is already spamming when the run starts (the run may take < 1 s)
         res = simulate(s, transport=tr)
     finally:
         spam.terminate()
