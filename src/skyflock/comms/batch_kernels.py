@@ -113,26 +113,16 @@ def record_links(received, lost, misses, last_seq, last_arrival, ages, age_max, 
 @njit(cache=True)
 def use_rows(ok, vid, seq, stamp, values, keep_from, now, deadline, received, lost, misses,
              last_seq, last_arrival, ages, age_max, known, known_stamp):
-    """The accepted rows (``ok``) of a take, in order: link statistics (ages of samples
-    stamped from ``keep_from`` on), then the newest state of each vehicle (first
-    ``known.shape[1]`` values), as ``record_links`` and ``keep_newest`` do."""
+    """The accepted rows (``ok``) of a take, in order: link statistics as ``record_links``
+    keeps them (ages of samples stamped from ``keep_from`` on), and each vehicle's newest
+    state (a row replaces the known one unless that is newer; first ``known.shape[1]``
+    values)."""
     for i in range(vid.shape[0]):
         if not ok[i]:
             continue
         v = vid[i]
         _record_one(v, seq[i], stamp[i], stamp[i] >= keep_from, now, deadline, received, lost,
                     misses, last_seq, last_arrival, ages, age_max)
-        if stamp[i] >= known_stamp[v]:
-            for k in range(known.shape[1]):
-                known[v, k] = values[i, k]
-            known_stamp[v] = stamp[i]
-
-
-@njit(cache=True)
-def keep_newest(known, known_stamp, vid, stamp, values):
-    """Row by row: a sample replaces what is known of its vehicle unless that is newer."""
-    for i in range(vid.shape[0]):
-        v = vid[i]
         if stamp[i] >= known_stamp[v]:
             for k in range(known.shape[1]):
                 known[v, k] = values[i, k]

@@ -49,11 +49,18 @@ class LinkTable:
         """:meth:`record` of the accepted rows (``ok``) of a ``codec.VEHICLE_DTYPE`` take,
         ages from samples stamped at ``keep_from`` or later, and each vehicle's newest state
         (stamp and the first ``known.shape[1]`` values) into ``known``, in one compiled loop."""
-        use_rows(np.ascontiguousarray(ok, np.bool_), column(rows, "vehicle_id", np.int64),
-                 column(rows, "seq", np.int64), column(rows, "stamp"),
-                 column(rows, "values"), float(keep_from), float(now),
-                 float(self.deadline), self.received, self.lost, self.deadline_misses,
-                 self.last_seq, self.last_arrival, self.ages, self.age_max, known, known_stamp)
+        self.keep(ok, column(rows, "vehicle_id", np.int64), column(rows, "seq", np.int64),
+                  column(rows, "stamp"), column(rows, "values"), keep_from, now, known,
+                  known_stamp)
+
+    def keep(self, ok: np.ndarray, vid: np.ndarray, seq: np.ndarray, stamp: np.ndarray,
+             values: np.ndarray, keep_from: float, now: float, known: np.ndarray,
+             known_stamp: np.ndarray) -> None:
+        """:meth:`record_and_keep` of samples given as columns (contiguous arrays)."""
+        use_rows(np.ascontiguousarray(ok, np.bool_), vid, seq, stamp, values, float(keep_from),
+                 float(now), float(self.deadline), self.received, self.lost,
+                 self.deadline_misses, self.last_seq, self.last_arrival, self.ages, self.age_max,
+                 known, known_stamp)
 
     def copy(self) -> LinkTable:
         other = LinkTable.__new__(LinkTable)

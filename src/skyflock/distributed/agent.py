@@ -32,7 +32,6 @@ from ..comms.config import load_xml
 from ..comms.contracts import SwarmView
 from ..comms.channel import DelayChannel
 from ..comms.codec import encode_vehicle_state, take_vehicle_batch, write_vehicle_state
-from ..comms.batch_kernels import keep_newest
 from ..comms.links import LinkTable
 from ..comms.messages import FormationConfig
 from ..comms.qos import PROFILES
@@ -331,10 +330,9 @@ class Agent:
         """The controller gets a sample (after the emulated delay, if any)."""
         vid, seq, stamp, values = sample
         # a foreign leader's backlog from before the common start is not an age
-        self.links.record(np.array([vid]), np.array([seq]), np.array([stamp]), now,
-                          np.array([stamp >= self.start_at]))
-        keep_newest(self.known, self.known_stamp, np.array([vid], np.int64),
-                    np.array([stamp], float), np.asarray(values, float)[None])
+        self.links.keep(np.ones(1, bool), np.array([vid], np.int64), np.array([seq], np.int64),
+                        np.array([stamp], float), np.array([values], float), self.start_at, now,
+                        self.known, self.known_stamp)
 
     def _command(self, t: float, view: SwarmView | None, tick: float) -> None:
         if self.leading:

@@ -51,7 +51,6 @@ def warm_kernels(s: Scenario) -> None:
     cache: otherwise each compiles them at once (about 7 s alone, far longer side by side).
     An agent calls it too, before its first tick, to load them from the cache: every call
     below has the argument types of the agent's own call."""
-    from ..comms.batch_kernels import keep_newest
     from ..comms.codec import VEHICLE_DTYPE, encode_vehicle_state
     from ..comms.contracts import SwarmView
     from ..comms.links import LinkTable
@@ -81,7 +80,6 @@ def warm_kernels(s: Scenario) -> None:
     table.record(rows["vehicle_id"], rows["seq"], rows["stamp"], 0.0, np.ones(1, bool))
     table.record_and_keep(np.ones(1, bool), rows, 0.0, 0.0, np.zeros((s.vehicles, 9)),
                           np.zeros(s.vehicles))
-    keep_newest(np.zeros((1, 9)), np.zeros(1), np.zeros(1, np.int64), np.ones(1), np.ones((1, 9)))
     if prm is not None:  # the agents' record terms
         one, z = np.zeros(1), np.zeros((1, 3))
         record_before(prm, st, z, np.zeros(0), one)
