@@ -4,11 +4,15 @@ Round trip: this process writes a 144-byte VehicleState on the ping topic,
 ``benchmarks.peer pong`` (another interpreter) echoes it, this process waits on a
 WaitSet for the echo; the next ping follows at once (ddsperf's ping mode). The
 ``codec`` mode is the agents' own path (``comms.codec``: encode and write the
-sample, take it as a decoded batch); ``library`` is cyclonedds' ``write``/``take``.
+sample, take it as a decoded batch); ``c`` goes through Cyclone's C API
+(``comms.cvehicle``: ``dds_write`` of a C struct, ``dds_take`` into preallocated
+rows, on both sides); ``library`` is cyclonedds' ``write``/``take``.
 ddsperf (Debian's cyclonedds-tools) runs the same in C: ``ddsperf pong waitset``
 and ``ddsperf ping size 144 waitset``, with CYCLONEDDS_URI set to the same
 loopback-only configuration; its percentiles are reported per second, the
-figure is their median. Reliable, keep-last 1 (ddsperf's ping/pong QoS).
+figure is their median, doubled: ddsperf prints half the round trip, which its
+own ping rate confirms in every run (see :func:`ddsperf_round_trip`).
+Reliable, keep-last 1 (ddsperf's ping/pong QoS).
 
 Throughput: this process writes vehicle states as fast as it can for a few
 seconds (qos2: reliable, keep all, so the writer goes at the reader's pace and
@@ -32,6 +36,7 @@ from cyclonedds.domain import Domain, DomainParticipant
 from cyclonedds.pub import DataWriter
 from cyclonedds.topic import Topic
 
+from skyflock.comms import cvehicle as cv
 from skyflock.comms.codec import (
     encode_vehicle_state,
     swarm_state,
@@ -44,11 +49,11 @@ from skyflock.comms.messages import SwarmState, VehicleState
 from skyflock.comms.qos import PROFILES
 
 from .common import Row, Skipped, check
-from .peer import FLOOD, PING, PING_QOS, PONG, Endpoints, fields
+from .peer import DOMAIN, FLOOD, PING, PING_QOS, PONG, Endpoints, fields
 
 SIZE = 144  # bytes of a serialized VehicleState (header included)
-DDSPERF_LINE = re.compile(r"size (\d+) mean ([\d.]+)us min ([\d.]+)us 50% ([\d.]+)us 90% ([\d.]+)us "
-                          r"99% ([\d.]+)us max ([\d.]+)us cnt (\d+)")
+DDSPERF_LINE = re.compile(r"^\[\d+\] ([\d.]+) .*?size (\d+) mean ([\d.]+)us min ([\d.]+)us 50% ([\d.]+)us 90% ([\d.]+)us "
+                          r"99% ([\d.]+)us max ([\d.]+)us cnt (\d+)", re.M)
 SWARM_BATCH = 1_000  # vehicles per SwarmState sample
 
 
@@ -74,10 +79,38 @@ def _matched(ep: Endpoints, timeout: float = 10.0) -> None:
     raise RuntimeError("benchmark peer did not match within 10 s")
 
 
-def python_round_trip(mode: str, count: int) -> dict:
-    """p50/p99 [us] of ``count`` round trips (after 500 unmeasured ones)."""
-    tag = new_tag()
-    peer = _peer(["pong", "--tag", tag, "--mode", mode, "--seconds", str(30 + count / 1000)])
+def _c_round_trip(tag: str, count: int) -> list[float]:
+    """The ping through Cyclone's C API (``comms.cvehicle``): write a row, wait, take the echo."""
+    domain = Domain(DOMAIN, cyclone_xml(tag))
+    part = DomainParticipant(DOMAIN)
+    reader = cv.CVehicleReader(cv.CVehicleTopic(part, PONG, PING_QOS), PING_QOS, 16)
+    writer = cv.CVehicleWriter(cv.CVehicleTopic(part, PING, PING_QOS), PING_QOS)
+    try:
+        end = time.monotonic() + 10
+        while not (reader.matched() and writer.matched()):
+            if time.monotonic() > end:
+                raise RuntimeError("benchmark peer did not match within 10 s")
+            time.sleep(0.01)
+        row = np.zeros(1, cv.VEHICLE_C_DTYPE)
+        row[0] = (1, 0, 0.5, [1.0, 2.0, 5.0, 0.1, 0.2] + [0.0] * 10, 1, 1)
+        addr, seq, rtt = row.ctypes.data, row["seq"], []
+        for i in range(count + 500):
+            t = time.perf_counter()
+            writer.write_address(addr)
+            while not reader.take():
+                reader.wait(1_000_000_000)
+            if i >= 500:
+                rtt.append(time.perf_counter() - t)
+            seq += 1
+    finally:
+        cv.close(reader, writer)
+        part.__del__()
+        domain.__del__()
+    return rtt
+
+
+def _binding_round_trip(tag: str, mode: str, count: int) -> list[float]:
+    """The ping through cyclonedds-python: the agents' codec path or the library's own."""
     ep = Endpoints(tag, PONG, VehicleState, PING_QOS, write=PING)
     try:
         _matched(ep)
@@ -98,6 +131,16 @@ def python_round_trip(mode: str, count: int) -> dict:
             s.seq += 1
     finally:
         ep.close()
+    return rtt
+
+
+def python_round_trip(mode: str, count: int) -> dict:
+    """p50/p99 [us] of ``count`` round trips (after 500 unmeasured ones); mode c, codec, library."""
+    tag = new_tag()
+    peer = _peer(["pong", "--tag", tag, "--mode", mode, "--seconds", str(30 + count / 1000)])
+    try:
+        rtt = _c_round_trip(tag, count) if mode == "c" else _binding_round_trip(tag, mode, count)
+    finally:
         peer.terminate()
         peer.wait(10)
     a = np.asarray(rtt) * 1e6
@@ -105,7 +148,16 @@ def python_round_trip(mode: str, count: int) -> dict:
 
 
 def ddsperf_round_trip(seconds: float) -> dict | str:
-    """ddsperf ping/pong over the same loopback configuration; a reason string if absent."""
+    """ddsperf ping/pong over the same loopback configuration, as round trips [us].
+
+    ddsperf prints half the round trip (``(tnow - source_timestamp) / 2`` in its
+    pong handler) and, per one-second line, how many round trips it made; its
+    next ping goes out on each pong, so that rate is 1 / the mean round trip.
+    ``factor`` is that measured mean over the printed mean: 2 says the printed
+    figures are halves (they are doubled here), 1 would say whole round trips;
+    anything else is returned as a reason, not a baseline. A reason string too if
+    ddsperf is absent.
+    """
     exe = shutil.which("ddsperf")
     if exe is None:
         return "ddsperf not found: make bench-deps (Debian package cyclonedds-tools, as root)"
@@ -120,12 +172,28 @@ def ddsperf_round_trip(seconds: float) -> dict | str:
     finally:
         pong.terminate()
         pong.wait(10)
-    lines = [m for m in DDSPERF_LINE.finditer(out) if int(m.group(1)) == SIZE][1:]  # skip warm-up
-    if not lines:
+    lines = [m for m in DDSPERF_LINE.finditer(out) if int(m.group(2)) == SIZE]
+    if len(lines) < 2:
         return f"ddsperf reported no round trips: {out.strip()[-200:]!r}"
-    return {"p50": statistics.median(float(m.group(4)) for m in lines),
-            "p99": statistics.median(float(m.group(6)) for m in lines),
-            "intervals": len(lines), "count": sum(int(m.group(8)) for m in lines)}
+    # the first line is the warm-up; every later one covers the time since the one before
+    span = float(lines[-1].group(1)) - float(lines[0].group(1))
+    lines = lines[1:]
+    count = sum(int(m.group(9)) for m in lines)
+    printed_mean = sum(float(m.group(3)) * int(m.group(9)) for m in lines) / count
+    mean_from_rate = span / count * 1e6
+    factor = mean_from_rate / printed_mean
+    if 1.8 <= factor <= 2.2:
+        scale = 2.0
+    elif 0.9 <= factor <= 1.1:
+        scale = 1.0
+    else:
+        return (f"ddsperf's printed mean ({printed_mean:.1f} us) is neither the round trip nor "
+                f"half of it: its ping rate gives {mean_from_rate:.1f} us")
+    return {"p50": scale * statistics.median(float(m.group(5)) for m in lines),
+            "p99": scale * statistics.median(float(m.group(7)) for m in lines),
+            "printed_p50": statistics.median(float(m.group(5)) for m in lines),
+            "printed_mean": printed_mean, "mean_from_rate": mean_from_rate, "factor": factor,
+            "scale": scale, "intervals": len(lines), "count": count}
 
 
 def throughput(kind: str, seconds: float) -> dict:
@@ -181,7 +249,12 @@ def dds_rows(quick: bool) -> tuple[list[Row], list[Skipped], dict]:
     skipped: list[Skipped] = []
     perf = ddsperf_round_trip(3.0 if quick else 10.0)
     raw["ddsperf"] = perf
-    for mode in ("codec", "library"):
+    if isinstance(perf, dict):
+        rows.append(Row("ddsperf round trip, mean from its ping rate (1 s / round trips)",
+                        perf["mean_from_rate"], "us", "ddsperf's printed mean latency",
+                        perf["printed_mean"], note="2: it prints half the round trip, doubled "
+                        "in the rows below"))
+    for mode in ("codec", "c", "library"):
         rt = python_round_trip(mode, count)
         raw[f"python_{mode}"] = rt
         for q in ("p50", "p99"):
@@ -189,8 +262,8 @@ def dds_rows(quick: bool) -> tuple[list[Row], list[Skipped], dict]:
             target = "ratio <= 2" if (q == "p50" and mode == "codec") else ""
             met = (rt[q] / base <= 2.0) if target and isinstance(perf, dict) else None
             rows.append(Row(f"DDS round trip {q}, VehicleState {SIZE} B, 2 Python processes "
-                            f"({mode})", rt[q], "us", f"ddsperf ping/pong {q}, {SIZE} B", base,
-                            target, met))
+                            f"({mode})", rt[q], "us", f"ddsperf ping/pong round trip {q}, {SIZE} B",
+                            base, target, met))
     if isinstance(perf, str):
         skipped.append(Skipped("ddsperf round trip", perf))
     secs = 1.5 if quick else 5.0

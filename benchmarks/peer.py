@@ -2,7 +2,9 @@
 
 ``pong`` echoes every VehicleState from the ping topic onto the pong topic
 (``--mode codec``: taken as a decoded batch by skyflock.comms.codec, the agents'
-path, and its bytes written back; ``--mode library``: cyclonedds' ``take``/``write``). ``sink`` counts the vehicle states that arrive (VehicleState
+path, and its bytes written back; ``--mode c``: taken into rows and written back
+through Cyclone's C API, skyflock.comms.cvehicle; ``--mode library``: cyclonedds'
+``take``/``write``). ``sink`` counts the vehicle states that arrive (VehicleState
 samples, or the vehicles inside SwarmState samples) and prints one JSON line:
 how many, and the span between the first and the last arrival.
 Both join the benchmark's loopback-only domain by its discovery tag.
@@ -29,6 +31,7 @@ from cyclonedds.sub import DataReader
 from cyclonedds.topic import Topic
 from cyclonedds.util import duration
 
+from skyflock.comms import cvehicle as cv
 from skyflock.comms.codec import take_vehicle_batch, take_vehicle_states, write_vehicle_state
 from skyflock.comms.config import cyclone_xml
 from skyflock.comms.messages import SwarmState, VehicleState
@@ -65,7 +68,30 @@ def fields(s: VehicleState) -> tuple:
             s.rates, s.role, s.mode)
 
 
+def pong_c(tag: str, seconds: float) -> None:
+    """The echo through Cyclone's C API (``comms.cvehicle``): take into rows, write them back."""
+    domain = Domain(DOMAIN, cyclone_xml(tag))
+    part = DomainParticipant(DOMAIN)
+    reader = cv.CVehicleReader(cv.CVehicleTopic(part, PING, PING_QOS), PING_QOS, 16)
+    writer = cv.CVehicleWriter(cv.CVehicleTopic(part, PONG, PING_QOS), PING_QOS)
+    base, size, valid = reader.rows.ctypes.data, cv.VEHICLE_C_DTYPE.itemsize, reader.infos["valid_data"]
+    end = time.monotonic() + seconds
+    try:
+        while time.monotonic() < end:
+            if reader.wait(500_000_000):
+                for k in range(reader.take()):
+                    if valid[k]:
+                        writer.write_address(base + k * size)
+    finally:
+        cv.close(reader, writer)
+        part.__del__()
+        domain.__del__()
+
+
 def pong(tag: str, mode: str, seconds: float) -> None:
+    if mode == "c":
+        pong_c(tag, seconds)
+        return
     ep = Endpoints(tag, PING, VehicleState, PING_QOS, write=PONG)
     end = time.monotonic() + seconds
     try:
@@ -112,7 +138,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(prog="python -m benchmarks.peer")
     ap.add_argument("role", choices=("pong", "sink"))
     ap.add_argument("--tag", required=True)
-    ap.add_argument("--mode", choices=("codec", "library"), default="codec")
+    ap.add_argument("--mode", choices=("c", "codec", "library"), default="codec")
     ap.add_argument("--kind", choices=("vehicle", "swarm"), default="vehicle")
     ap.add_argument("--seconds", type=float, default=10.0)
     a = ap.parse_args()

@@ -1,0 +1,267 @@
+"""``VehicleState`` through Cyclone DDS's C API, from Python without the binding's per-sample work.
+
+cyclonedds-python serializes in Python and, on a take, builds a ``SampleInfo``
+object per sample; at a 144-byte state that is most of a round trip's cost
+(``benchmarks/rtt_floor.py``). This module gives ``skyflock::VehicleState`` a
+C topic descriptor (the marshalling ops ``idlc`` would generate for the IDL
+below) so Cyclone itself (de)serializes: :meth:`CVehicleWriter.write` is one
+``dds_write`` of a C struct, :meth:`CVehicleReader.take` one ``dds_take`` into
+preallocated NumPy rows and sample infos, no Python object per sample.
+
+The topic is wire-compatible with the binding's ``VehicleState``: same type
+name, ``@final``, key ``vehicle_id``, XCDR1; it carries no XTypes type
+information, so remote endpoints match it by type name (as Cyclone does for
+any C type built without type information). ``tests/test_cvehicle.py`` checks
+both directions against the binding, value for value.
+
+    module skyflock { @final struct VehicleState {
+      @key long vehicle_id; unsigned long seq; double stamp;
+      double position[3], velocity[3], acceleration[3], attitude[3], rates[3];
+      int8 role; int8 mode; }; };
+
+Entities are created on a participant the binding made (``participant._ref``),
+so configuration, domain and discovery are the binding's.
+"""
+
+from __future__ import annotations
+
+import ctypes as ct
+
+import numpy as np
+from cyclonedds.core import DDSException
+from cyclonedds.internal import load_cyclonedds
+from cyclonedds.qos import Qos, _CQos
+
+TYPE_NAME = "skyflock::VehicleState"
+
+#: The C struct, 144 bytes: the XCDR1 body of a sample without its 4-byte header.
+VEHICLE_C_DTYPE = np.dtype([
+    ("vehicle_id", "<i4"), ("seq", "<u4"), ("stamp", "<f8"),
+    ("values", "<f8", (15,)),  # position, velocity, acceleration, attitude, rates
+    ("role", "i1"), ("mode", "i1"),
+], align=True)
+assert VEHICLE_C_DTYPE.itemsize == 144 and VEHICLE_C_DTYPE.alignment == 8
+
+#: ``dds_sample_info_t`` (the same layout in Cyclone 0.10 and 11).
+SAMPLE_INFO_DTYPE = np.dtype([
+    ("sample_state", "<u4"), ("view_state", "<u4"), ("instance_state", "<u4"),
+    ("valid_data", "?"), ("source_timestamp", "<i8"), ("instance_handle", "<u8"),
+    ("publication_handle", "<u8"), ("disposed_generation_count", "<u4"),
+    ("no_writers_generation_count", "<u4"), ("sample_rank", "<u4"),
+    ("generation_rank", "<u4"), ("absolute_generation_rank", "<u4"),
+], align=True)
+assert SAMPLE_INFO_DTYPE.itemsize == 64
+
+# dds_opcodes.h: instructions, type codes and flags.
+_RTS, _ADR, _KOF = 0x00 << 24, 0x01 << 24, 0x07 << 24
+_1BY, _4BY, _8BY, _ARR = 0x01 << 16, 0x03 << 16, 0x04 << 16, 0x08 << 16
+_SUB_8BY = 0x04 << 8
+_KEY, _FP, _SGN, _MU = 1 << 0, 1 << 1, 1 << 2, 1 << 3
+_FIXED_KEY, _FIXED_KEY_XCDR2, _FIXED_SIZE = 1 << 1, 1 << 5, 1 << 4
+ANY_STATE = 0x7F  # DDS_ANY_SAMPLE_STATE | DDS_ANY_VIEW_STATE | DDS_ANY_INSTANCE_STATE
+NOT_READ = 2 | 0x0C | 0x70  # not-read samples of any view and instance state
+
+
+def vehicle_ops() -> tuple[list[int], int, int]:
+    """The marshalling program for VEHICLE_C_DTYPE: (ops, instruction count, key op index)."""
+    off = {name: VEHICLE_C_DTYPE.fields[name][1] for name in VEHICLE_C_DTYPE.names}
+    ops = [
+        _ADR | _4BY | _SGN | _KEY | _MU, off["vehicle_id"],
+        _ADR | _4BY, off["seq"],
+        _ADR | _8BY | _FP, off["stamp"],
+    ]
+    for k in range(5):  # the five double[3] arrays
+        ops += [_ADR | _ARR | _SUB_8BY | _FP, off["values"] + 24 * k, 3]
+    ops += [_ADR | _1BY | _SGN, off["role"], _ADR | _1BY | _SGN, off["mode"], _RTS]
+    key_at = len(ops)
+    ops += [_KOF | 1, 0]  # the key is the instruction at index 0
+    return ops, 11, key_at
+
+
+class _KeyDescriptor(ct.Structure):
+    _fields_ = [("m_name", ct.c_char_p), ("m_offset", ct.c_uint32), ("m_idx", ct.c_uint32)]
+
+
+class _TypeMetaSer(ct.Structure):
+    _fields_ = [("data", ct.c_void_p), ("sz", ct.c_uint32)]
+
+
+class _TopicDescriptor(ct.Structure):
+    # dds_public_impl.h; m_mid_table_offs is read by newer releases and ignored by 0.10.
+    _fields_ = [
+        ("m_size", ct.c_uint32), ("m_align", ct.c_uint32), ("m_flagset", ct.c_uint32),
+        ("m_nkeys", ct.c_uint32), ("m_typename", ct.c_char_p),
+        ("m_keys", ct.POINTER(_KeyDescriptor)), ("m_nops", ct.c_uint32),
+        ("m_ops", ct.POINTER(ct.c_uint32)), ("m_meta", ct.c_char_p),
+        ("type_information", _TypeMetaSer), ("type_mapping", _TypeMetaSer),
+        ("restrict_data_representation", ct.c_uint32), ("m_mid_table_offs", ct.c_uint32),
+    ]
+
+
+class _MatchedStatus(ct.Structure):
+    # dds_publication_matched_status_t and dds_subscription_matched_status_t
+    _fields_ = [("total_count", ct.c_uint32), ("total_count_change", ct.c_int32),
+                ("current_count", ct.c_uint32), ("current_count_change", ct.c_int32),
+                ("last_handle", ct.c_uint64)]
+
+
+def _library() -> ct.CDLL:
+    lib = ct.CDLL(load_cyclonedds()._name)  # the binding's libddsc: dlopen returns the same copy
+    e, v, u32, i64 = ct.c_int32, ct.c_void_p, ct.c_uint32, ct.c_int64
+    for name, args, res in [
+        ("dds_create_topic", [e, v, ct.c_char_p, v, v], e),
+        ("dds_create_writer", [e, e, v, v], e),
+        ("dds_create_reader", [e, e, v, v], e),
+        ("dds_create_waitset", [e], e),
+        ("dds_create_readcondition", [e, u32], e),
+        ("dds_waitset_attach", [e, e, i64], e),
+        ("dds_waitset_wait", [e, v, ct.c_size_t, i64], e),
+        ("dds_write", [e, v], e),
+        ("dds_take", [e, v, v, ct.c_size_t, u32], e),
+        ("dds_delete", [e], e),
+        ("dds_get_publication_matched_status", [e, v], e),
+        ("dds_get_subscription_matched_status", [e, v], e),
+    ]:
+        f = getattr(lib, name)
+        f.argtypes, f.restype = args, res
+    return lib
+
+
+_LIB: ct.CDLL | None = None
+
+
+def library() -> ct.CDLL:
+    global _LIB
+    if _LIB is None:
+        _LIB = _library()
+    return _LIB
+
+
+def _check(ret: int, what: str) -> int:
+    if ret < 0:
+        raise DDSException(ret, f"{what} of the C VehicleState topic failed")
+    return ret
+
+
+class _CQosHandle:
+    """A binding ``Qos`` as a C ``dds_qos_t *`` for the lifetime of a ``with`` block."""
+
+    def __init__(self, qos: Qos | None) -> None:
+        self.qos, self.ptr = qos, None
+
+    def __enter__(self):
+        if self.qos is not None:
+            self.ptr = _CQos.qos_to_cqos(self.qos)
+        return self.ptr
+
+    def __exit__(self, *exc) -> None:
+        if self.ptr is not None:
+            _CQos.cqos_destroy(self.ptr)
+
+
+class CVehicleTopic:
+    """``skyflock::VehicleState`` topic ``name`` with the C descriptor, on a binding participant."""
+
+    def __init__(self, participant, name: str, qos: Qos | None = None) -> None:
+        self.lib = library()
+        ops, nops, key_at = vehicle_ops()
+        self._ops = (ct.c_uint32 * len(ops))(*ops)
+        self._keys = (_KeyDescriptor * 1)(_KeyDescriptor(b"vehicle_id", key_at, 0))
+        self._desc = _TopicDescriptor(
+            m_size=VEHICLE_C_DTYPE.itemsize, m_align=VEHICLE_C_DTYPE.alignment,
+            m_flagset=_FIXED_KEY | _FIXED_KEY_XCDR2 | _FIXED_SIZE, m_nkeys=1,
+            m_typename=TYPE_NAME.encode(), m_keys=self._keys, m_nops=nops, m_ops=self._ops,
+            m_meta=b"",
+        )
+        self.participant = participant
+        with _CQosHandle(qos) as q:
+            self.handle = _check(self.lib.dds_create_topic(
+                participant._ref, ct.byref(self._desc), name.encode(), q, None), "creation")
+
+
+class CVehicleWriter:
+    """Writes VEHICLE_C_DTYPE rows: one ``dds_write`` per vehicle state."""
+
+    def __init__(self, topic: CVehicleTopic, qos: Qos | None = None) -> None:
+        self.topic, self.lib = topic, topic.lib
+        with _CQosHandle(qos) as q:
+            self.handle = _check(self.lib.dds_create_writer(
+                topic.participant._ref, topic.handle, q, None), "a writer")
+        self._write = self.lib.dds_write
+
+    def matched(self) -> int:
+        """How many readers this writer is matched with now."""
+        st = _MatchedStatus()
+        _check(self.lib.dds_get_publication_matched_status(self.handle, ct.byref(st)), "a status")
+        return st.current_count
+
+    def write_address(self, address: int) -> None:
+        """Write the row at ``address`` (e.g. ``rows[i:].ctypes.data``): the lowest-cost path."""
+        ret = self._write(self.handle, address)
+        if ret < 0:
+            raise DDSException(ret, "dds_write of a VehicleState failed")
+
+    def write(self, rows: np.ndarray) -> None:
+        """Write every row of a C-contiguous VEHICLE_C_DTYPE array, in order."""
+        if rows.dtype != VEHICLE_C_DTYPE or not rows.flags.c_contiguous:
+            raise ValueError("rows: a C-contiguous VEHICLE_C_DTYPE array is required")
+        base = rows.ctypes.data
+        for k in range(rows.size):
+            self.write_address(base + k * VEHICLE_C_DTYPE.itemsize)
+
+
+class CVehicleReader:
+    """Takes VehicleStates into preallocated rows: ``take()`` fills ``rows[:n]``, ``infos[:n]``."""
+
+    def __init__(self, topic: CVehicleTopic, qos: Qos | None = None, capacity: int = 1024) -> None:
+        if capacity < 1:
+            raise ValueError(f"capacity: must be at least 1, got {capacity}")
+        self.topic, self.lib = topic, topic.lib
+        with _CQosHandle(qos) as q:
+            self.handle = _check(self.lib.dds_create_reader(
+                topic.participant._ref, topic.handle, q, None), "a reader")
+        self.capacity = capacity
+        self.rows = np.zeros(capacity, VEHICLE_C_DTYPE)
+        self.infos = np.zeros(capacity, SAMPLE_INFO_DTYPE)
+        base, size = self.rows.ctypes.data, VEHICLE_C_DTYPE.itemsize
+        self._bufs = (ct.c_void_p * capacity)(*(base + k * size for k in range(capacity)))
+        self._bufs_ptr = ct.cast(self._bufs, ct.c_void_p).value
+        self._infos_ptr = self.infos.ctypes.data
+        self._take = self.lib.dds_take
+        self.waitset = _check(self.lib.dds_create_waitset(topic.participant._ref), "a waitset")
+        self._cond = _check(self.lib.dds_create_readcondition(self.handle, NOT_READ), "a condition")
+        _check(self.lib.dds_waitset_attach(self.waitset, self._cond, self._cond), "attaching")
+        self._wait = self.lib.dds_waitset_wait
+
+    def matched(self) -> int:
+        """How many writers this reader is matched with now."""
+        st = _MatchedStatus()
+        _check(self.lib.dds_get_subscription_matched_status(self.handle, ct.byref(st)), "a status")
+        return st.current_count
+
+    def wait(self, timeout_ns: int) -> bool:
+        """Block until unread samples are there or ``timeout_ns`` passes (GIL released)."""
+        ret = self._wait(self.waitset, None, 0, timeout_ns)
+        if ret < 0:
+            raise DDSException(ret, "dds_waitset_wait failed")
+        return ret > 0
+
+    def take(self, n: int | None = None) -> int:
+        """Take up to ``n`` (default: capacity) samples; returns how many ``rows``/``infos`` hold.
+
+        Rows whose ``infos["valid_data"]`` is false are dispose/unregister notices:
+        only their ``vehicle_id`` is meaningful. The arrays are reused by the next take.
+        """
+        n = self.capacity if n is None else min(n, self.capacity)
+        ret = self._take(self.handle, self._bufs_ptr, self._infos_ptr, n, n)
+        if ret < 0:
+            raise DDSException(ret, "dds_take of VehicleStates failed")
+        return ret
+
+
+def close(*entities) -> None:
+    """Delete the C entities (readers' waitsets too); the binding participant stays."""
+    lib = library()
+    for ent in entities:
+        for h in ([ent.waitset] if isinstance(ent, CVehicleReader) else []) + [ent.handle]:
+            lib.dds_delete(h)
