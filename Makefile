@@ -22,16 +22,18 @@ setup: $(STAMP)
 run: setup
 	$(BIN)/skyflock run paper-fig6 --out out/paper-fig6
 
-# Fast DDS 2.9 (Debian packages) for tests/test_interop.py; without it those tests skip.
-INTEROP_PKGS := libfastrtps-dev fastddsgen
+# Fast DDS 2.9 (Debian packages) for tests/test_interop.py, and Cyclone's own IDL compiler
+# (idlc, in cyclonedds-dev) that tests/test_cvehicle.py checks comms.cvehicle's ops against;
+# without them those tests skip.
+INTEROP_PKGS := libfastrtps-dev fastddsgen cyclonedds-dev
 
 interop-deps:
-	@if command -v fastddsgen >/dev/null 2>&1; then :; \
+	@if command -v fastddsgen >/dev/null 2>&1 && command -v idlc >/dev/null 2>&1; then :; \
 	elif [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then \
 		export DEBIAN_FRONTEND=noninteractive; \
 		apt-cache show $(INTEROP_PKGS) >/dev/null 2>&1 || apt-get update -qq || exit 1; \
 		apt-get install -y -qq $(INTEROP_PKGS) || exit 1; \
-	else echo "interop-deps: fastddsgen not found and not root: the Fast DDS interop tests will skip"; fi
+	else echo "interop-deps: fastddsgen or idlc not found and not root: the interop tests will skip"; fi
 
 # nftables and iproute2 for the private lossy hosts of tests/test_faults.py (network
 # namespaces, root only); without them those tests skip with the reason.

@@ -12,12 +12,8 @@ The topic is wire-compatible with the binding's ``VehicleState``: same type
 name, ``@final``, key ``vehicle_id``, XCDR1; it carries no XTypes type
 information, so remote endpoints match it by type name (as Cyclone does for
 any C type built without type information). ``tests/test_cvehicle.py`` checks
-both directions against the binding, value for value.
-
-    module skyflock { @final struct VehicleState {
-      @key long vehicle_id; unsigned long seq; double stamp;
-      double position[3], velocity[3], acceleration[3], attitude[3], rates[3];
-      int8 role; int8 mode; }; };
+both directions against the binding, byte for byte, and the ops against what
+Cyclone's ``idlc`` generates from :data:`IDL`.
 
 Entities are created on a participant the binding made (``participant._ref``),
 so configuration, domain and discovery are the binding's.
@@ -33,6 +29,23 @@ from cyclonedds.internal import load_cyclonedds
 from cyclonedds.qos import Qos, _CQos
 
 TYPE_NAME = "skyflock::VehicleState"
+
+#: The type in IDL: what comms.messages.VehicleState declares, and what the ops below encode.
+IDL = """module skyflock {
+@final struct VehicleState {
+  @key long vehicle_id;
+  unsigned long seq;
+  double stamp;
+  double position[3];
+  double velocity[3];
+  double acceleration[3];
+  double attitude[3];
+  double rates[3];
+  int8 role;
+  int8 mode;
+};
+};
+"""
 
 #: The C struct, 144 bytes: the XCDR1 body of a sample without its 4-byte header.
 VEHICLE_C_DTYPE = np.dtype([
@@ -117,6 +130,7 @@ def _library() -> ct.CDLL:
         ("dds_waitset_attach", [e, e, i64], e),
         ("dds_waitset_wait", [e, v, ct.c_size_t, i64], e),
         ("dds_write", [e, v], e),
+        ("dds_dispose", [e, v], e),
         ("dds_take", [e, v, v, ct.c_size_t, u32], e),
         ("dds_delete", [e], e),
         ("dds_get_publication_matched_status", [e, v], e),
@@ -200,6 +214,12 @@ class CVehicleWriter:
         ret = self._write(self.handle, address)
         if ret < 0:
             raise DDSException(ret, "dds_write of a VehicleState failed")
+
+    def dispose(self, vehicle_id: int) -> None:
+        """Dispose the instance of ``vehicle_id`` (readers get a notice: a row with valid_data false)."""
+        key = np.zeros(1, VEHICLE_C_DTYPE)
+        key["vehicle_id"] = vehicle_id
+        _check(self.lib.dds_dispose(self.handle, key.ctypes.data), "dds_dispose")
 
     def write(self, rows: np.ndarray) -> None:
         """Write every row of a C-contiguous VEHICLE_C_DTYPE array, in order."""

@@ -1,0 +1,201 @@
+"""comms.cvehicle: VehicleState through Cyclone's C API, against the binding and against idlc.
+
+The C path and cyclonedds-python's own VehicleState run in two processes
+(tests/cvehicle_peer.py is the C side) on one loopback-only domain of the
+test's own; the samples must cross byte for byte, both ways, dispose notices
+included. The marshalling ops must be what Cyclone's IDL compiler generates for
+``cvehicle.IDL``.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from cvehicle_peer import cvehicle_rows
+from cyclonedds.core import InstanceState
+from cyclonedds.domain import Domain, DomainParticipant
+from cyclonedds.pub import DataWriter
+from cyclonedds.sub import DataReader
+from cyclonedds.topic import Topic
+from ddsutil import fresh_domain_id, wait_until
+
+from skyflock.comms import cvehicle as cv
+from skyflock.comms.codec import VEHICLE_DTYPE, take_vehicle_batch, write_vehicle_state
+from skyflock.comms.compat import publication_matched
+from skyflock.comms.config import cyclone_xml, new_tag
+from skyflock.comms.messages import VEHICLE_STATE_TOPIC, VehicleState
+from skyflock.comms.qos import QOS2
+
+HERE = Path(__file__).resolve().parent
+BODY = 138  # bytes of the XCDR1 body: the C struct up to its trailing padding
+N = 9
+
+
+def _peer(role: str, domain_id: int, tag: str, n: int) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, str(HERE / "cvehicle_peer.py"), role,
+                             str(domain_id), tag, str(n)], stdin=subprocess.PIPE,
+                            stdout=subprocess.PIPE, text=True)
+
+
+def _serialized(rows: np.ndarray) -> list[bytes]:
+    """What the binding puts on the wire for these C rows: XCDR1 LE header, body, 2 pad bytes."""
+    return [b"\x00\x01\x00\x00" + r.tobytes()[:BODY] + b"\0\0" for r in rows]
+
+
+def _payload(sample: bytes) -> tuple[bytes, bytes]:
+    """(encapsulation id, body): the header's options differ by writer, legitimately: Cyclone's
+    C serializer puts the padding count (2) in their low bits, as XTypes 1.3 7.4.3.6 says; the
+    binding leaves them 0. Readers, ours included, look at the id only."""
+    return sample[:2], sample[4:4 + BODY]
+
+
+def test_c_writer_to_binding_reader_byte_for_byte() -> None:
+    domain_id, tag = fresh_domain_id(), new_tag()
+    dom = Domain(domain_id, cyclone_xml(tag))
+    dp = DomainParticipant(domain_id)
+    qos = QOS2.to_qos()
+    reader = DataReader(dp, Topic(dp, VEHICLE_STATE_TOPIC, VehicleState, qos=qos), qos=qos)
+    peer = _peer("write", domain_id, tag, N)
+    rows, notices = [], []
+
+    def take() -> bool:
+        batch = take_vehicle_batch(reader, 64)
+        rows.extend(batch.rows)
+        notices.extend(batch.others)
+        return len(rows) >= N
+
+    try:
+        assert peer.stdout.readline().strip() == "written"
+        assert wait_until(take, timeout=10, step=0.01), len(rows)
+        peer.stdin.write("dispose\n")
+        peer.stdin.flush()
+        assert wait_until(lambda: take() and notices, timeout=10, step=0.01)
+    finally:
+        peer.stdin.close()
+        peer.wait(30)
+    assert peer.returncode == 0
+    sent = cvehicle_rows(N)
+    assert [_payload(r.tobytes()) for r in rows] == [_payload(s) for s in _serialized(sent)]
+    assert {r.tobytes()[2:4] for r in rows} == {b"\x00\x02"}  # the padding count, 2 bytes
+    got = np.array(rows, VEHICLE_DTYPE)
+    assert np.array_equal(got["values"], sent["values"], equal_nan=True)
+    assert got["vehicle_id"].tolist() == sent["vehicle_id"].tolist()
+    assert got["seq"].tolist() == sent["seq"].tolist() and got["mode"].tolist() == sent["mode"].tolist()
+    (notice,) = notices
+    assert not notice.sample_info.valid_data
+    assert notice.sample_info.instance_state == InstanceState.NotAliveDisposed
+    assert notice.key_sample.vehicle_id == 3
+    del dp, dom
+
+
+def test_binding_writer_to_c_reader_byte_for_byte() -> None:
+    domain_id, tag = fresh_domain_id(), new_tag()
+    dom = Domain(domain_id, cyclone_xml(tag))
+    dp = DomainParticipant(domain_id)
+    qos = QOS2.to_qos()
+    writer = DataWriter(dp, Topic(dp, VEHICLE_STATE_TOPIC, VehicleState, qos=qos), qos=qos)
+    peer = _peer("read", domain_id, tag, N)
+    try:
+        assert wait_until(lambda: publication_matched(writer) > 0, timeout=20)
+        sent = cvehicle_rows(N)
+        wire = _serialized(sent)
+        for k, data in enumerate(wire):
+            if k % 2:  # the agents' path: ready bytes
+                write_vehicle_state(writer, data)
+            else:  # the library's: a VehicleState object
+                writer.write(VehicleState.deserialize(data))
+        assert peer.stdout.readline().strip() == "taken"
+        writer.dispose(VehicleState.deserialize(wire[3]))
+        out, _ = peer.communicate(timeout=30)
+    finally:
+        peer.kill()
+    got = json.loads(out.strip().splitlines()[-1])
+    valid = [g for g in got if g["valid"]]
+    assert [bytes.fromhex(g["hex"])[:BODY] for g in valid] == [r.tobytes()[:BODY] for r in sent]
+    (notice,) = [g for g in got if not g["valid"]]
+    assert notice["id"] == int(sent["vehicle_id"][3])
+    assert notice["instance_state"] == 32  # DDS_NOT_ALIVE_DISPOSED_INSTANCE_STATE
+    del dp, dom
+
+
+def test_c_reader_takes_in_batches_of_its_capacity() -> None:
+    """One process, two participants: a take returns at most ``capacity`` rows, in order."""
+    domain_id, tag = fresh_domain_id(), new_tag()
+    dom = Domain(domain_id, cyclone_xml(tag))
+    pa, pb = DomainParticipant(domain_id), DomainParticipant(domain_id)
+    qos = QOS2.to_qos()
+    w = cv.CVehicleWriter(cv.CVehicleTopic(pa, "cvehicle_batches", qos), qos)
+    r = cv.CVehicleReader(cv.CVehicleTopic(pb, "cvehicle_batches", qos), qos, capacity=4)
+    try:
+        assert wait_until(lambda: w.matched() and r.matched(), timeout=10)
+        sent = cvehicle_rows(10)
+        w.write(sent)
+        got: list[bytes] = []
+        sizes = []
+
+        def take() -> bool:
+            if r.wait(100_000_000):
+                n = r.take()
+                sizes.append(n)
+                got.extend(r.rows[k].tobytes()[:BODY] for k in range(n) if r.infos["valid_data"][k])
+            return len(got) >= 10
+
+        assert wait_until(take, timeout=10)
+        assert max(sizes) == 4 and got == [s.tobytes()[:BODY] for s in sent]
+        assert not r.wait(50_000_000) and r.take() == 0  # nothing left, nothing invented
+    finally:
+        cv.close(w, r)
+        del pa, pb, dom
+
+
+def test_bad_arguments_are_one_line_errors() -> None:
+    domain_id = fresh_domain_id()
+    dom = Domain(domain_id, cyclone_xml(new_tag()))
+    dp = DomainParticipant(domain_id)
+    topic = cv.CVehicleTopic(dp, "cvehicle_errors")
+    with pytest.raises(ValueError, match="capacity: must be at least 1, got 0"):
+        cv.CVehicleReader(topic, capacity=0)
+    w = cv.CVehicleWriter(topic)
+    with pytest.raises(ValueError, match="rows: a C-contiguous VEHICLE_C_DTYPE array"):
+        w.write(np.zeros(2, VEHICLE_DTYPE))
+    with pytest.raises(ValueError, match="rows: a C-contiguous"):
+        w.write(cvehicle_rows(4)[::2])
+    cv.close(w)
+    del dp, dom
+
+
+@pytest.mark.skipif(not (shutil.which("idlc") and shutil.which("cc")),
+                    reason="needs Cyclone's idlc (make interop-deps: cyclonedds-dev) and a C compiler")
+def test_ops_are_what_idlc_generates(tmp_path: Path) -> None:
+    (tmp_path / "vs.idl").write_text(cv.IDL)
+    subprocess.run(["idlc", "vs.idl"], cwd=tmp_path, check=True, capture_output=True)
+    (tmp_path / "main.c").write_text(r'''
+#include <stdio.h>
+#include "vs.h"
+int main (void) {
+  const dds_topic_descriptor_t *d = &skyflock_VehicleState_desc;
+  unsigned kof = d->m_keys[0].m_offset, n = kof + 1 + (d->m_ops[kof] & 0xffff);
+  printf ("%u %u %u %u %u %u %s\n", d->m_size, d->m_align, d->m_flagset, d->m_nkeys,
+          d->m_nops, kof, d->m_typename);
+  for (unsigned i = 0; i < n; i++) printf ("%u ", d->m_ops[i]);
+  printf ("\n");
+  return 0;
+}
+''')
+    subprocess.run(["cc", "-o", "desc", "main.c", "vs.c"], cwd=tmp_path, check=True,
+                   capture_output=True)
+    head, ops = subprocess.run([str(tmp_path / "desc")], check=True, capture_output=True,
+                               text=True).stdout.splitlines()
+    size, align, flags, nkeys, nops, kof, name = head.split()
+    ours, our_nops, our_kof = cv.vehicle_ops()
+    topic_flags = cv._FIXED_KEY | cv._FIXED_KEY_XCDR2 | cv._FIXED_SIZE
+    assert [int(x) for x in ops.split()] == ours
+    assert (int(nops), int(kof), int(nkeys), name) == (our_nops, our_kof, 1, cv.TYPE_NAME)
+    assert (int(size), int(align)) == (cv.VEHICLE_C_DTYPE.itemsize, cv.VEHICLE_C_DTYPE.alignment)
+    assert int(flags) & ~(1 << 6) == topic_flags  # all but the XTypes metadata we do not carry
