@@ -5,7 +5,8 @@ Both processes do nothing but the binding's C calls: the ping writes ready
 ctypes wait, then ``ddspy_take``); the echo takes and writes the bytes back,
 from a WaitSet loop or (``listener``) from Cyclone's receive thread. Prints the
 round trip p50/p99 and the ping's main-thread CPU per round trip
-(``getrusage(RUSAGE_THREAD)``), beside ddsperf's p50 when it is installed. Same
+(``getrusage(RUSAGE_THREAD)``), beside ddsperf's round trip p50 when it is
+installed (twice what it prints: see ``benchmarks.ddsbench.ddsperf_round_trip``). Same
 loopback-only configuration and QoS as ``benchmarks.ddsbench``.
 """
 
@@ -122,8 +123,9 @@ def main() -> None:
               f"{x['p99_us']:.1f} us; ping main thread {x['main_user_us']:.1f} us user + "
               f"{x['main_sys_us']:.1f} us system per round trip")
     perf = ddsperf_round_trip(5.0)
-    print(f"ddsperf ping/pong 144 B: p50 {perf['p50']:.1f} us" if isinstance(perf, dict)
-          else f"ddsperf: {perf}")
+    print(f"ddsperf ping/pong 144 B: round trip p50 {perf['p50']:.1f} us (it prints "
+          f"{perf['printed_p50']:.1f} us, half of it; its ping rate gives a mean of "
+          f"{perf['mean_from_rate']:.1f} us)" if isinstance(perf, dict) else f"ddsperf: {perf}")
 
 
 if __name__ == "__main__":
