@@ -55,13 +55,19 @@ def _payload(sample: bytes) -> tuple[bytes, bytes]:
     return sample[:2], sample[4:4 + BODY]
 
 
-def test_c_writer_to_binding_reader_byte_for_byte() -> None:
+def _binding_side(endpoint: type, role: str):
+    """A fresh loopback domain, a binding participant with a VehicleState ``endpoint`` on it
+    (qos2), and the C peer in ``role``."""
     domain_id, tag = fresh_domain_id(), new_tag()
     dom = Domain(domain_id, cyclone_xml(tag))
     dp = DomainParticipant(domain_id)
     qos = QOS2.to_qos()
-    reader = DataReader(dp, Topic(dp, VEHICLE_STATE_TOPIC, VehicleState, qos=qos), qos=qos)
-    peer = _peer("write", domain_id, tag, N)
+    ep = endpoint(dp, Topic(dp, VEHICLE_STATE_TOPIC, VehicleState, qos=qos), qos=qos)
+    return dom, dp, ep, _peer(role, domain_id, tag, N)
+
+
+def test_c_writer_to_binding_reader_byte_for_byte() -> None:
+    dom, dp, reader, peer = _binding_side(DataReader, "write")
     rows, notices = [], []
 
     def take() -> bool:
@@ -95,12 +101,7 @@ def test_c_writer_to_binding_reader_byte_for_byte() -> None:
 
 
 def test_binding_writer_to_c_reader_byte_for_byte() -> None:
-    domain_id, tag = fresh_domain_id(), new_tag()
-    dom = Domain(domain_id, cyclone_xml(tag))
-    dp = DomainParticipant(domain_id)
-    qos = QOS2.to_qos()
-    writer = DataWriter(dp, Topic(dp, VEHICLE_STATE_TOPIC, VehicleState, qos=qos), qos=qos)
-    peer = _peer("read", domain_id, tag, N)
+    dom, dp, writer, peer = _binding_side(DataWriter, "read")
     try:
         assert wait_until(lambda: publication_matched(writer) > 0, timeout=20)
         sent = cvehicle_rows(N)

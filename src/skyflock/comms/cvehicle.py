@@ -157,6 +157,12 @@ def _check(ret: int, what: str) -> int:
     return ret
 
 
+def _current_count(get_matched_status, handle: int) -> int:
+    st = _MatchedStatus()
+    _check(get_matched_status(handle, ct.byref(st)), "reading the matched status")
+    return st.current_count
+
+
 class _CQosHandle:
     """A binding ``Qos`` as a C ``dds_qos_t *`` for the lifetime of a ``with`` block."""
 
@@ -205,9 +211,7 @@ class CVehicleWriter:
 
     def matched(self) -> int:
         """How many readers this writer is matched with now."""
-        st = _MatchedStatus()
-        _check(self.lib.dds_get_publication_matched_status(self.handle, ct.byref(st)), "a status")
-        return st.current_count
+        return _current_count(self.lib.dds_get_publication_matched_status, self.handle)
 
     def write_address(self, address: int) -> None:
         """Write the row at ``address`` (e.g. ``rows[i:].ctypes.data``): the lowest-cost path."""
@@ -255,9 +259,7 @@ class CVehicleReader:
 
     def matched(self) -> int:
         """How many writers this reader is matched with now."""
-        st = _MatchedStatus()
-        _check(self.lib.dds_get_subscription_matched_status(self.handle, ct.byref(st)), "a status")
-        return st.current_count
+        return _current_count(self.lib.dds_get_subscription_matched_status, self.handle)
 
     def wait(self, timeout_ns: int) -> bool:
         """Block until unread samples are there or ``timeout_ns`` passes (GIL released)."""
