@@ -52,7 +52,8 @@ from .common import Row, Skipped, check
 from .peer import DOMAIN, FLOOD, PING, PING_QOS, PONG, Endpoints, fields
 
 SIZE = 144  # bytes of a serialized VehicleState (header included)
-DDSPERF_LINE = re.compile(r"^\[\d+\] ([\d.]+) .*?size (\d+) mean ([\d.]+)us min ([\d.]+)us 50% ([\d.]+)us 90% ([\d.]+)us "
+DDSPERF_LINE = re.compile(r"^\[\d+\] ([\d.]+) .*?size (\d+) mean ([\d.]+)us min ([\d.]+)us "
+                          r"50% ([\d.]+)us 90% ([\d.]+)us "
                           r"99% ([\d.]+)us max ([\d.]+)us cnt (\d+)", re.M)
 SWARM_BATCH = 1_000  # vehicles per SwarmState sample
 

@@ -74,7 +74,8 @@ def pong_c(tag: str, seconds: float) -> None:
     part = DomainParticipant(DOMAIN)
     reader = cv.CVehicleReader(cv.CVehicleTopic(part, PING, PING_QOS), PING_QOS, 16)
     writer = cv.CVehicleWriter(cv.CVehicleTopic(part, PONG, PING_QOS), PING_QOS)
-    base, size, valid = reader.rows.ctypes.data, cv.VEHICLE_C_DTYPE.itemsize, reader.infos["valid_data"]
+    base, size = reader.rows.ctypes.data, cv.VEHICLE_C_DTYPE.itemsize
+    valid = reader.infos["valid_data"]
     end = time.monotonic() + seconds
     try:
         while time.monotonic() < end:

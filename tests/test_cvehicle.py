@@ -92,7 +92,8 @@ def test_c_writer_to_binding_reader_byte_for_byte() -> None:
     got = np.array(rows, VEHICLE_DTYPE)
     assert np.array_equal(got["values"], sent["values"], equal_nan=True)
     assert got["vehicle_id"].tolist() == sent["vehicle_id"].tolist()
-    assert got["seq"].tolist() == sent["seq"].tolist() and got["mode"].tolist() == sent["mode"].tolist()
+    for name in ("seq", "role", "mode"):
+        assert got[name].tolist() == sent[name].tolist()
     (notice,) = notices
     assert not notice.sample_info.valid_data
     assert notice.sample_info.instance_state == InstanceState.NotAliveDisposed
@@ -172,7 +173,7 @@ def test_bad_arguments_are_one_line_errors() -> None:
 
 
 @pytest.mark.skipif(not (shutil.which("idlc") and shutil.which("cc")),
-                    reason="needs Cyclone's idlc (make interop-deps: cyclonedds-dev) and a C compiler")
+                    reason="needs Cyclone's idlc (make interop-deps: cyclonedds-dev) and cc")
 def test_ops_are_what_idlc_generates(tmp_path: Path) -> None:
     (tmp_path / "vs.idl").write_text(cv.IDL)
     subprocess.run(["idlc", "vs.idl"], cwd=tmp_path, check=True, capture_output=True)

@@ -153,7 +153,7 @@ def library() -> ct.CDLL:
 
 def _check(ret: int, what: str) -> int:
     if ret < 0:
-        raise DDSException(ret, f"{what} of the C VehicleState topic failed")
+        raise DDSException(ret, f"{what} (C VehicleState path) failed")
     return ret
 
 
@@ -196,7 +196,8 @@ class CVehicleTopic:
         self.participant = participant
         with _CQosHandle(qos) as q:
             self.handle = _check(self.lib.dds_create_topic(
-                participant._ref, ct.byref(self._desc), name.encode(), q, None), "creation")
+                participant._ref, ct.byref(self._desc), name.encode(), q, None),
+                "creating the topic")
 
 
 class CVehicleWriter:
@@ -206,7 +207,7 @@ class CVehicleWriter:
         self.topic, self.lib = topic, topic.lib
         with _CQosHandle(qos) as q:
             self.handle = _check(self.lib.dds_create_writer(
-                topic.participant._ref, topic.handle, q, None), "a writer")
+                topic.participant._ref, topic.handle, q, None), "creating a writer")
         self._write = self.lib.dds_write
 
     def matched(self) -> int:
@@ -220,7 +221,8 @@ class CVehicleWriter:
             raise DDSException(ret, "dds_write of a VehicleState failed")
 
     def dispose(self, vehicle_id: int) -> None:
-        """Dispose the instance of ``vehicle_id`` (readers get a notice: a row with valid_data false)."""
+        """Dispose the instance of ``vehicle_id``: readers get a notice, a row whose
+        ``valid_data`` is false (or, if they hold an unread sample of it, that sample marked)."""
         key = np.zeros(1, VEHICLE_C_DTYPE)
         key["vehicle_id"] = vehicle_id
         _check(self.lib.dds_dispose(self.handle, key.ctypes.data), "dds_dispose")
@@ -243,7 +245,7 @@ class CVehicleReader:
         self.topic, self.lib = topic, topic.lib
         with _CQosHandle(qos) as q:
             self.handle = _check(self.lib.dds_create_reader(
-                topic.participant._ref, topic.handle, q, None), "a reader")
+                topic.participant._ref, topic.handle, q, None), "creating a reader")
         self.capacity = capacity
         self.rows = np.zeros(capacity, VEHICLE_C_DTYPE)
         self.infos = np.zeros(capacity, SAMPLE_INFO_DTYPE)
@@ -252,9 +254,12 @@ class CVehicleReader:
         self._bufs_ptr = ct.cast(self._bufs, ct.c_void_p).value
         self._infos_ptr = self.infos.ctypes.data
         self._take = self.lib.dds_take
-        self.waitset = _check(self.lib.dds_create_waitset(topic.participant._ref), "a waitset")
-        self._cond = _check(self.lib.dds_create_readcondition(self.handle, NOT_READ), "a condition")
-        _check(self.lib.dds_waitset_attach(self.waitset, self._cond, self._cond), "attaching")
+        lib = self.lib
+        self.waitset = _check(lib.dds_create_waitset(topic.participant._ref), "creating a waitset")
+        self._cond = _check(lib.dds_create_readcondition(self.handle, NOT_READ),
+                            "creating a read condition")
+        _check(lib.dds_waitset_attach(self.waitset, self._cond, self._cond),
+               "attaching the read condition")
         self._wait = self.lib.dds_waitset_wait
 
     def matched(self) -> int:
