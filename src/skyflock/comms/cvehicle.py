@@ -71,7 +71,6 @@ _1BY, _4BY, _8BY, _ARR = 0x01 << 16, 0x03 << 16, 0x04 << 16, 0x08 << 16
 _SUB_8BY = 0x04 << 8
 _KEY, _FP, _SGN, _MU = 1 << 0, 1 << 1, 1 << 2, 1 << 3
 _FIXED_KEY, _FIXED_KEY_XCDR2, _FIXED_SIZE = 1 << 1, 1 << 5, 1 << 4
-ANY_STATE = 0x7F  # DDS_ANY_SAMPLE_STATE | DDS_ANY_VIEW_STATE | DDS_ANY_INSTANCE_STATE
 NOT_READ = 2 | 0x0C | 0x70  # not-read samples of any view and instance state
 
 
