@@ -1,6 +1,7 @@
 # skyflock: one file to set up and run everything.
 #   make run    set up (.venv) and run the main job: the paper's formation, figures + metrics
 #   make test   set up (.venv) and run the test suite (as root: installs Fast DDS for the interop tests)
+#   make lint   ruff over the repository and mypy over src/ (also .pre-commit-config.yaml's hooks)
 #   make paper  every paper scenario into out/
 #   make secure-setup  (root) the DDS Security build in .venv-secure; make test-secure: its tests
 #   make bench  set up (.venv + the bench extra, ddsperf as root) and run python -m benchmarks
@@ -9,7 +10,8 @@ VENV   ?= .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: setup run test paper clean interop-deps netlab-deps secure-setup test-secure bench bench-deps
+.PHONY: setup run test lint paper clean interop-deps netlab-deps secure-setup test-secure \
+	bench bench-deps
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -44,6 +46,12 @@ netlab-deps:
 		apt-cache show nftables iproute2 >/dev/null 2>&1 || apt-get update -qq || exit 1; \
 		apt-get install -y -qq nftables iproute2 || exit 1; \
 	else echo "netlab-deps: nft/ip not found and not root: the network-namespace tests will skip"; fi
+
+# ruff (rules in pyproject.toml's [tool.ruff]) and mypy (files and strictness in [tool.mypy]);
+# to make the test command fail on a finding, add lint to the prerequisites of test below.
+lint: setup
+	$(BIN)/ruff check .
+	$(BIN)/mypy
 
 test: setup interop-deps netlab-deps
 	$(BIN)/python -m pytest
