@@ -144,6 +144,16 @@ def peer() -> Path:
 # -- the tests ---------------------------------------------------------------------------------
 
 
+def test_the_idl_file_is_what_the_declarations_generate() -> None:
+    """tests/interop/skyflock.idl, what fastddsgen reads, is comms.layout's IDL of the wire
+    types (regenerate: python -m skyflock.comms.layout > tests/interop/skyflock.idl)."""
+    from skyflock.comms.layout import IDL_HEADER, idl
+    from skyflock.comms.messages import WIRE_TYPES
+
+    assert (INTEROP / "skyflock.idl").read_text() == idl(*WIRE_TYPES, header=IDL_HEADER)
+
+
+
 @pytest.mark.slow
 def test_fastdds_reads_skyflock_leader_bit_identically(peer: Path, tmp_path: Path) -> None:
     """Fast DDS reads skyflock's leader bit-identically."""
