@@ -1,11 +1,17 @@
-"""The fast VehicleState codec and the batched SwarmState, against cyclonedds' own serializer."""
+"""The fast VehicleState codec and the batched SwarmState, against cyclonedds' own serializer;
+the wire layouts comms.layout derives from a declaration, against the binding's bytes."""
 
 from __future__ import annotations
 
+import inspect
 import math
 import struct
 
+import cyclonedds.idl.annotations as annotate
+import cyclonedds.idl.types as t
 import numpy as np
+import pytest
+from cyclonedds.idl import make_idl_struct
 from cyclonedds.idl._support import Endianness
 from cyclonedds.pub import DataWriter
 from cyclonedds.sub import DataReader
@@ -14,7 +20,9 @@ from ddsutil import isolated_domain, participant, wait_until
 from hypothesis import given
 from strategies import fast, raw_vehicle_states
 
+from skyflock.comms import layout as wire
 from skyflock.comms.codec import (
+    VEHICLE_DTYPE,
     VEHICLE_STATE,
     decode_vehicle_state,
     encode_vehicle_state,
@@ -22,7 +30,7 @@ from skyflock.comms.codec import (
     take_vehicle_states,
     write_vehicle_state,
 )
-from skyflock.comms.messages import SwarmState, VehicleState
+from skyflock.comms.messages import FormationConfig, SwarmState, VehicleState
 from skyflock.comms.qos import PROFILES
 
 
@@ -106,3 +114,57 @@ def test_codec_and_swarm_state_through_dds() -> None:
     finally:
         for e in (pw, pr, dom):
             e.__del__()
+
+
+def test_the_vehicle_state_layout_is_the_established_one() -> None:
+    """The layout derived from the declaration is the one peers and recorded data rely on:
+    the struct format and the NumPy record (names, offsets, the 15-double ``values``)."""
+    assert VEHICLE_STATE.format == "<4siId15dbb2x"
+    established = np.dtype([
+        ("header", "V4"), ("vehicle_id", "<i4"), ("seq", "<u4"), ("stamp", "<f8"),
+        ("values", "<f8", (15,)), ("role", "i1"), ("mode", "i1"), ("pad", "V2"),
+    ])
+    assert established == VEHICLE_DTYPE
+
+
+def test_encode_takes_the_declared_fields_in_order() -> None:
+    """encode_vehicle_state's parameters are VehicleState's fields, in declaration order."""
+    names = [f.name for f in wire.layout(VehicleState).fields]
+    assert list(inspect.signature(encode_vehicle_state).parameters) == names
+
+
+def _padded_type() -> type:
+    """A type whose fields need XCDR1 alignment padding, and a block, unlike VehicleState."""
+    cls = make_idl_struct("Padded", "skyflock_test::Padded", {
+        "flag": t.int8, "value": t.float64, "small": t.int16, "ids": t.array[t.int32, 3],
+        "tail": t.uint8, "big": t.uint64, "f": t.float32,
+    }, field_annotations={"flag": {"key": True}})
+    return annotate.final(cls)
+
+
+def test_padded_layouts_are_the_library_serialization() -> None:
+    """xcdr1_format, xcdr1_dtype and xcdr1_size agree with the binding on a type that needs
+    padding between fields and at the end."""
+    cls = _padded_type()
+    lay = wire.layout(cls)
+    sample = cls(flag=-3, value=-0.0, small=-2, ids=[2**31 - 1, -(2**31), 7], tail=255,
+                 big=2**64 - 1, f=1.5)
+    lib = sample.serialize()
+    fmt = struct.Struct(wire.xcdr1_format(lay))
+    assert fmt.format == "<4sb7xdh2x3iB7xQf"
+    assert len(lib) == wire.xcdr1_size(lay) and fmt.size == len(lib)  # already a multiple of 4
+    assert fmt.pack(b"\x00\x01\x00\x00", -3, -0.0, -2, 2**31 - 1, -(2**31), 7, 255, 2**64 - 1,
+                    1.5) == lib
+    (row,) = np.frombuffer(lib, wire.xcdr1_dtype(lay))
+    assert [row[c.name].tolist() for c in wire.columns(lay)] == [
+        -3, -0.0, -2, [2**31 - 1, -(2**31), 7], 255, 2**64 - 1, 1.5]
+    assert wire.xcdr1_items(lay)[3] == slice(4, 7)
+
+
+def test_layout_refuses_what_it_cannot_lay_out() -> None:
+    """No extensibility declared, or a variable-size field in a fixed layout: a clear error."""
+    plain = make_idl_struct("Plain", "skyflock_test::Plain", {"a": t.int32})
+    with pytest.raises(TypeError, match="Plain: declare its extensibility"):
+        wire.layout(plain)
+    with pytest.raises(ValueError, match=r"FormationConfig\.damping_mode: not fixed-size"):
+        wire.columns(wire.layout(FormationConfig))

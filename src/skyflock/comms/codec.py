@@ -3,7 +3,8 @@
 cyclonedds-python serializes a sample field by field in Python (about 28 us to
 write and 20 us to take one 144-byte ``VehicleState`` on this machine, against
 about 2 us for the C calls underneath). ``VehicleState`` is ``@final``
-(XCDR1, fixed size), so its encoding is one precompiled :class:`struct.Struct`:
+(XCDR1, fixed size), so its encoding is one precompiled :class:`struct.Struct`
+(format and NumPy record derived from the declaration by :mod:`.layout`):
 the 4-byte encapsulation header (little-endian CDR), then the fields at their
 natural alignment, padded to a multiple of 4 bytes, exactly the bytes the
 library writes (tested bit for bit, and back). :func:`write_vehicle_state` and
@@ -23,11 +24,13 @@ from __future__ import annotations
 import struct
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from cyclonedds.core import DDSException
 
 from .compat import invalid_sample, take_serialized
+from .layout import layout, xcdr1_dtype, xcdr1_format, xcdr1_items, xcdr1_size
 from .messages import SwarmState, VehicleState
 
 try:  # the C entry points of cyclonedds-python (PyPI 11.x and 0.10.x alike)
@@ -36,15 +39,15 @@ except ImportError:  # pragma: no cover - then the library path below is used
     ddspy_take = ddspy_write = None
 
 XCDR1_LE = b"\x00\x01\x00\x00"  # encapsulation: CDR (XCDR1), little endian, no options
-VEHICLE_STATE = struct.Struct("<4siId15dbb2x")  # header + fields + padding to 4: 144 bytes
-_BODY = VEHICLE_STATE.size - 2  # the library's bytes before padding (142)
-# the same bytes as a NumPy record: a whole take decodes in one ``frombuffer``
-VEHICLE_DTYPE = np.dtype([
-    ("header", "V4"), ("vehicle_id", "<i4"), ("seq", "<u4"), ("stamp", "<f8"),
-    ("values", "<f8", (15,)),  # position, velocity, acceleration, attitude, rates
-    ("role", "i1"), ("mode", "i1"), ("pad", "V2"),
-])
+_LAYOUT = layout(VehicleState)
+#: header + fields + padding to 4: 144 bytes ("<4siId15dbb2x")
+VEHICLE_STATE = struct.Struct(xcdr1_format(_LAYOUT))
+_BODY = xcdr1_size(_LAYOUT)  # the library's bytes before padding (142)
+#: the same bytes as a NumPy record (``values``: position, velocity, acceleration, attitude,
+#: rates): a whole take decodes in one ``frombuffer``
+VEHICLE_DTYPE = xcdr1_dtype(_LAYOUT)
 assert VEHICLE_DTYPE.itemsize == VEHICLE_STATE.size
+_ITEMS = xcdr1_items(_LAYOUT)  # each field's index or slice in VEHICLE_STATE.unpack(...)
 
 
 def encode_vehicle_state(
@@ -62,11 +65,8 @@ def decode_vehicle_state(data: bytes) -> VehicleState:
     if data[:2] != XCDR1_LE[:2] or len(data) not in (_BODY, VEHICLE_STATE.size):
         return VehicleState.deserialize(data)
     f = VEHICLE_STATE.unpack(data.ljust(VEHICLE_STATE.size, b"\0"))
-    return VehicleState(
-        vehicle_id=f[1], seq=f[2], stamp=f[3], position=list(f[4:7]), velocity=list(f[7:10]),
-        acceleration=list(f[10:13]), attitude=list(f[13:16]), rates=list(f[16:19]),
-        role=f[19], mode=f[20],
-    )
+    fields: list[Any] = [f[i] if isinstance(i, int) else list(f[i]) for i in _ITEMS]
+    return VehicleState(*fields)
 
 
 def write_vehicle_state(writer, data: bytes) -> None:
@@ -80,7 +80,8 @@ def write_vehicle_state(writer, data: bytes) -> None:
 
 
 def take_vehicle_states(reader, n: int = 1024) -> list:
-    """``reader.take(N=n)`` for a ``VehicleState`` reader, decoded by :func:`decode_vehicle_state`."""
+    """``reader.take(N=n)`` for a ``VehicleState`` reader, decoded as by
+    :func:`decode_vehicle_state`."""
     if ddspy_take is None:
         return reader.take(N=n)
     # comms.compat: the 11.x and the 0.10 signature
@@ -125,7 +126,8 @@ def take_vehicle_batch(reader, n: int = 1024) -> StateBatch:
         return StateBatch(np.zeros(0, VEHICLE_DTYPE), [], reader.take(N=n))
     fast, writers, others = [], [], []
     for data, info in take_serialized(reader, n):
-        if info.valid_data and data[:2] == XCDR1_LE[:2] and len(data) in (_BODY, VEHICLE_STATE.size):
+        exact = data[:2] == XCDR1_LE[:2] and len(data) in (_BODY, VEHICLE_STATE.size)
+        if info.valid_data and exact:
             fast.append(data if len(data) == VEHICLE_STATE.size else data + b"\0\0")
             writers.append(info.publication_handle)
         else:
