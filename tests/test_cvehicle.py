@@ -172,6 +172,17 @@ def test_bad_arguments_are_one_line_errors() -> None:
     del dp, dom
 
 
+def test_the_c_struct_is_the_established_one() -> None:
+    """The C struct derived from the declaration: the rows benchmarks and peers exchange."""
+    established = np.dtype([
+        ("vehicle_id", "<i4"), ("seq", "<u4"), ("stamp", "<f8"), ("values", "<f8", (15,)),
+        ("role", "i1"), ("mode", "i1"),
+    ], align=True)
+    assert established == cv.VEHICLE_C_DTYPE
+    assert (cv.VEHICLE_C_DTYPE.itemsize, cv.VEHICLE_C_DTYPE.alignment) == (144, 8)
+    assert cv._flagset() == cv._FIXED_KEY | cv._FIXED_KEY_XCDR2 | cv._FIXED_SIZE
+
+
 @pytest.mark.skipif(not (shutil.which("idlc") and shutil.which("cc")),
                     reason="needs Cyclone's idlc (make interop-deps: cyclonedds-dev) and cc")
 def test_ops_are_what_idlc_generates(tmp_path: Path) -> None:

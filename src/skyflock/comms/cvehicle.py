@@ -3,8 +3,9 @@
 cyclonedds-python serializes in Python and, on a take, builds a ``SampleInfo``
 object per sample; at a 144-byte state that is most of a round trip's cost
 (``benchmarks/rtt_floor.py``). This module gives ``skyflock::VehicleState`` a
-C topic descriptor (the marshalling ops ``idlc`` would generate for the IDL
-below) so Cyclone itself (de)serializes: :meth:`CVehicleWriter.write` is one
+C topic descriptor (the marshalling ops ``idlc`` would generate for :data:`IDL`,
+all derived from the declaration of ``comms.messages.VehicleState`` by
+:mod:`.layout`) so Cyclone itself (de)serializes: :meth:`CVehicleWriter.write` is one
 ``dds_write`` of a C struct, :meth:`CVehicleReader.take` one ``dds_take`` into
 preallocated NumPy rows and sample infos, no Python object per sample.
 
@@ -28,32 +29,18 @@ from cyclonedds.core import DDSException
 from cyclonedds.internal import load_cyclonedds
 from cyclonedds.qos import Qos, _CQos
 
-TYPE_NAME = "skyflock::VehicleState"
+from .layout import Field, Primitive, c_dtype, c_offsets, idl, layout
+from .messages import VehicleState
 
-#: The type in IDL: what comms.messages.VehicleState declares, and what the ops below encode.
-IDL = """module skyflock {
-@final struct VehicleState {
-  @key long vehicle_id;
-  unsigned long seq;
-  double stamp;
-  double position[3];
-  double velocity[3];
-  double acceleration[3];
-  double attitude[3];
-  double rates[3];
-  int8 role;
-  int8 mode;
-};
-};
-"""
+_LAYOUT = layout(VehicleState)
+TYPE_NAME = _LAYOUT.typename
 
-#: The C struct, 144 bytes: the XCDR1 body of a sample without its 4-byte header.
-VEHICLE_C_DTYPE = np.dtype([
-    ("vehicle_id", "<i4"), ("seq", "<u4"), ("stamp", "<f8"),
-    ("values", "<f8", (15,)),  # position, velocity, acceleration, attitude, rates
-    ("role", "i1"), ("mode", "i1"),
-], align=True)
-assert VEHICLE_C_DTYPE.itemsize == 144 and VEHICLE_C_DTYPE.alignment == 8
+#: The type in IDL, from comms.messages.VehicleState's declaration, as the ops below encode it.
+IDL = idl(VehicleState)
+
+#: The C struct (144 bytes): the XCDR1 body of a sample without its 4-byte header, padded to
+#: its alignment (``values``: position, velocity, acceleration, attitude, rates).
+VEHICLE_C_DTYPE = c_dtype(_LAYOUT)
 
 #: ``dds_sample_info_t`` (the same layout in Cyclone 0.10 and 11).
 SAMPLE_INFO_DTYPE = np.dtype([
@@ -65,29 +52,56 @@ SAMPLE_INFO_DTYPE = np.dtype([
 ], align=True)
 assert SAMPLE_INFO_DTYPE.itemsize == 64
 
-# dds_opcodes.h: instructions, type codes and flags.
+# dds_opcodes.h: instructions, type codes (by size in bytes; a subtype is the code << 8), flags.
 _RTS, _ADR, _KOF = 0x00 << 24, 0x01 << 24, 0x07 << 24
-_1BY, _4BY, _8BY, _ARR = 0x01 << 16, 0x03 << 16, 0x04 << 16, 0x08 << 16
-_SUB_8BY = 0x04 << 8
+_TYPE = {1: 0x01 << 16, 2: 0x02 << 16, 4: 0x03 << 16, 8: 0x04 << 16}
+_ARR = 0x08 << 16
 _KEY, _FP, _SGN, _MU = 1 << 0, 1 << 1, 1 << 2, 1 << 3
 _FIXED_KEY, _FIXED_KEY_XCDR2, _FIXED_SIZE = 1 << 1, 1 << 5, 1 << 4
+_KEY_BYTES_FIXED = 16  # keys of at most this many bytes are "fixed" (no hashing)
 NOT_READ = 2 | 0x0C | 0x70  # not-read samples of any view and instance state
 
 
+def _primitive(f: Field) -> Primitive:
+    if not isinstance(f.element, Primitive):
+        raise TypeError(f"{TYPE_NAME}.{f.name}: the C path handles primitive fields only")
+    return f.element
+
+
+def _field_op(f: Field, offset: int) -> list[int]:
+    """The instruction for one primitive or array-of-primitive field at ``offset``."""
+    p = _primitive(f)
+    flags = (_SGN if p.kind == "i" else 0) | (_FP if p.kind == "f" else 0)
+    flags |= (_KEY | _MU) if f.key else 0
+    if f.length is None:
+        return [_ADR | _TYPE[p.size] | flags, offset]
+    return [_ADR | _ARR | (_TYPE[p.size] >> 8) | flags, offset, f.length]
+
+
 def vehicle_ops() -> tuple[list[int], int, int]:
-    """The marshalling program for VEHICLE_C_DTYPE: (ops, instruction count, key op index)."""
-    off = {name: VEHICLE_C_DTYPE.fields[name][1] for name in VEHICLE_C_DTYPE.names}
-    ops = [
-        _ADR | _4BY | _SGN | _KEY | _MU, off["vehicle_id"],
-        _ADR | _4BY, off["seq"],
-        _ADR | _8BY | _FP, off["stamp"],
-    ]
-    for k in range(5):  # the five double[3] arrays
-        ops += [_ADR | _ARR | _SUB_8BY | _FP, off["values"] + 24 * k, 3]
-    ops += [_ADR | _1BY | _SGN, off["role"], _ADR | _1BY | _SGN, off["mode"], _RTS]
+    """The marshalling program for VEHICLE_C_DTYPE: (ops, instruction count, key op index).
+
+    One instruction per field in declaration order and a return, then the key-offset
+    instruction pointing at the key field's instruction, as ``idlc`` lays them out."""
+    if len(_LAYOUT.keys) != 1:
+        raise ValueError(f"{TYPE_NAME}: the C path handles one key, got {len(_LAYOUT.keys)}")
+    offsets = c_offsets(_LAYOUT)
+    ops: list[int] = []
+    key_op = 0
+    for f in _LAYOUT.fields:
+        key_op = len(ops) if f.key else key_op
+        ops += _field_op(f, offsets[f.name])
+    ops.append(_RTS)
     key_at = len(ops)
-    ops += [_KOF | 1, 0]  # the key is the instruction at index 0
-    return ops, 11, key_at
+    ops += [_KOF | 1, key_op]
+    return ops, len(_LAYOUT.fields) + 1, key_at
+
+
+def _flagset() -> int:
+    """The descriptor's flags: fixed size, and a key short enough to need no hashing."""
+    key_bytes = sum(f.count * _primitive(f).size for f in _LAYOUT.keys)
+    fixed_key = (_FIXED_KEY | _FIXED_KEY_XCDR2) if key_bytes <= _KEY_BYTES_FIXED else 0
+    return _FIXED_SIZE | fixed_key
 
 
 class _KeyDescriptor(ct.Structure):
@@ -185,10 +199,11 @@ class CVehicleTopic:
         self.lib = library()
         ops, nops, key_at = vehicle_ops()
         self._ops = (ct.c_uint32 * len(ops))(*ops)
-        self._keys = (_KeyDescriptor * 1)(_KeyDescriptor(b"vehicle_id", key_at, 0))
+        (key,) = _LAYOUT.keys  # vehicle_ops has checked there is one
+        self._keys = (_KeyDescriptor * 1)(_KeyDescriptor(key.name.encode(), key_at, 0))
         self._desc = _TopicDescriptor(
             m_size=VEHICLE_C_DTYPE.itemsize, m_align=VEHICLE_C_DTYPE.alignment,
-            m_flagset=_FIXED_KEY | _FIXED_KEY_XCDR2 | _FIXED_SIZE, m_nkeys=1,
+            m_flagset=_flagset(), m_nkeys=1,
             m_typename=TYPE_NAME.encode(), m_keys=self._keys, m_nops=nops, m_ops=self._ops,
             m_meta=b"",
         )
