@@ -15,10 +15,12 @@ from pathlib import Path
 from typing import Any
 
 from ..formation.potentials import min_ring_radius, ring_fits
+from ..security.documents import DOMAIN_MAX
 from .model import Scenario
 from .rules import RULES, ScenarioError
 
-SECTIONS = {f.name for f in dataclasses.fields(Scenario) if dataclasses.is_dataclass(f.default_factory)}  # type: ignore[arg-type]
+SECTIONS = {f.name for f in dataclasses.fields(Scenario)
+            if dataclasses.is_dataclass(f.default_factory)}
 
 
 def scenario_dir() -> Path:
@@ -209,7 +211,8 @@ def check_consistency(s: Scenario) -> None:
     bad = [b for b in s.failover.backups if b > s.followers]
     if bad:
         raise ScenarioError(
-            f"failover.backups: ids must be followers, integers in [1, {s.followers}] (got {bad[0]})"
+            f"failover.backups: ids must be followers, integers in [1, {s.followers}] "
+            f"(got {bad[0]})"
         )
     ld = s.leader
     if ld.trajectory == "waypoints" and len(ld.waypoints) < 2:
@@ -232,8 +235,6 @@ def _check_security(s: Scenario) -> None:
     if not d.pki_dir:
         raise ScenarioError("dds.pki_dir: must name the folder 'skyflock pki init' wrote when "
                             "dds.security = 'dds-security' (got '')")
-    from ..security.documents import DOMAIN_MAX
-
     if d.domain_id > DOMAIN_MAX:
         raise ScenarioError(f"dds.domain_id: must be an integer in [0, {DOMAIN_MAX}] with "
                             f"dds.security (the governance covers no other) (got {d.domain_id})")

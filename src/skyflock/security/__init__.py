@@ -6,8 +6,15 @@ two documents; :mod:`.cyclone` turns an identity into Cyclone DDS configuration
 (``dds.security = "dds-security"``, ``dds.pki_dir``).
 """
 
-from .cyclone import Identity, SecurityError, check_swarm, security_xml, vehicle_security
+from .cyclone import (
+    Identity,
+    SecurityError,
+    SecuritySettings,
+    check_swarm,
+    security_xml,
+    vehicle_security,
+)
 from .pki import PkiError, PkiParams, init_pki
 
-__all__ = ["Identity", "PkiError", "PkiParams", "SecurityError", "check_swarm", "init_pki",
-           "security_xml", "vehicle_security"]
+__all__ = ["Identity", "PkiError", "PkiParams", "SecurityError", "SecuritySettings",
+           "check_swarm", "init_pki", "security_xml", "vehicle_security"]

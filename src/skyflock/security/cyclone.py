@@ -22,14 +22,11 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import Protocol
 from xml.sax.saxutils import escape
 
 from ..comms.dds_errors import TransportError
 from .pki import MANIFEST, Pki, identity_name
-
-if TYPE_CHECKING:
-    from ..scenarios.model import DdsParams
 
 SETUP_HINT = "run 'make secure-setup' and use the binding it builds in .venv-secure"
 PLUGINS = {  # section: (library, init function, finalize function)
@@ -41,6 +38,19 @@ PLUGINS = {  # section: (library, init function, finalize function)
 
 class SecurityError(TransportError):
     """DDS Security cannot be set up as asked; the message is one line."""
+
+
+class SecuritySettings(Protocol):
+    """What the set-up reads from a scenario's ``[dds]`` section (``scenarios.model.DdsParams``).
+
+    Declared here so that security needs nothing from the scenarios above it.
+    """
+
+    @property
+    def security(self) -> str: ...  # none | dds-security
+
+    @property
+    def pki_dir(self) -> str: ...  # with dds-security: the folder 'skyflock pki init' wrote
 
 
 @dataclass(frozen=True)
@@ -121,7 +131,7 @@ def _dist_version() -> str:
 
 
 
-def vehicle_security(dds: DdsParams, vid: int) -> str:
+def vehicle_security(dds: SecuritySettings, vid: int) -> str:
     """The ``<Security>`` section vehicle ``vid`` flies with under a scenario's ``[dds]``
     (``""`` when dds.security = "none").
 
@@ -143,7 +153,7 @@ def vehicle_security(dds: DdsParams, vid: int) -> str:
     return security_xml(ident)
 
 
-def check_swarm(dds: DdsParams, vehicles: int) -> None:
+def check_swarm(dds: SecuritySettings, vehicles: int) -> None:
     """Every vehicle of the swarm can fly secured (see :func:`vehicle_security`)."""
     for vid in range(vehicles):
         vehicle_security(dds, vid)
