@@ -16,6 +16,7 @@ from pathlib import Path
 from . import __version__
 
 EXIT_USAGE = 2
+INTERFACE_HELP = "network interface (default lo: this machine only)"
 
 
 class _Parser(argparse.ArgumentParser):
@@ -44,7 +45,7 @@ def build_parser() -> argparse.ArgumentParser:
     a.add_argument("--tag", default=None, help="DDS discovery tag shared by the swarm")
     a.add_argument("--start-at", type=float, default=None, help="common start, UNIX time [s]")
     a.add_argument("--out", type=Path, default=Path("out/agents"))
-    a.add_argument("--interface", default="lo", help="network interface (default lo: this machine only)")
+    a.add_argument("--interface", default="lo", help=INTERFACE_HELP)
     a.add_argument("--peers", default=None, metavar="ADDR,...",
                    help="unicast discovery peers (default on lo: 127.0.0.1; elsewhere multicast)")
     a.add_argument("--start-when-ready", action="store_true",
@@ -56,7 +57,7 @@ def build_parser() -> argparse.ArgumentParser:
     la.add_argument("--out", type=Path, default=None)
     la.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
     la.add_argument("--no-plots", action="store_true")
-    la.add_argument("--interface", default="lo", help="network interface (default lo: this machine only)")
+    la.add_argument("--interface", default="lo", help=INTERFACE_HELP)
     m = sub.add_parser("monitor", help="show a live table of a running swarm")
     m.add_argument("--from", dest="launch_dir", type=Path, default=None,
                    help="a launch output folder (reads its launch.json for tag and domain)")
@@ -178,7 +179,8 @@ def _launch(args: argparse.Namespace) -> int:
 
     try:
         scenario = load(args.scenario, args.overrides)
-        check_swarm(scenario.dds, scenario.vehicles)  # every agent can fly secured, before any starts
+        # every agent can fly secured, before any starts
+        check_swarm(scenario.dds, scenario.vehicles)
     except (ScenarioError, SecurityError) as exc:
         return _fail(str(exc))
     out = args.out or Path("out") / f"{scenario.name}-launch"
@@ -265,7 +267,8 @@ def _print_summary(m: dict, out: Path) -> None:
             v = m[k]
             print(f"{k:30s} {v:.4g}" if isinstance(v, float) else f"{k:30s} {v}")
     for name, c in m.get("comparison", {}).items():
-        print(f"comparison {name:19s} leader_tracking_error_rms {c['leader_tracking_error_rms']:.4g}")
+        rms = c["leader_tracking_error_rms"]
+        print(f"comparison {name:19s} leader_tracking_error_rms {rms:.4g}")
     print(f"outputs in {out}/")
 
 

@@ -23,7 +23,8 @@ def add_parsers(sub, parser_class: type[argparse.ArgumentParser]) -> None:
     esub = e.add_subparsers(dest="experiment", parser_class=parser_class)
     lo = esub.add_parser("loss", help="every QoS x packet loss x seed, one launch each")
     lo.add_argument("scenario")
-    lo.add_argument("--loss", default="0,10,20,30,40", help="packet loss in %% (default 0,10,20,30,40)")
+    lo.add_argument("--loss", default="0,10,20,30,40",
+                    help="packet loss in %% (default 0,10,20,30,40)")
     lo.add_argument("--qos", default="qos1,qos2", help="profiles (default qos1,qos2)")
     lo.add_argument("--seeds", type=int, default=1, help="runs per combination, seeds 1..N")
     lo.add_argument("--injector", default="auto", help="auto | nftables (root) | cyclone")
@@ -58,7 +59,8 @@ def _loss(args: argparse.Namespace, s) -> tuple[int, str | None]:
         losses = _numbers(args.loss, "--loss", 0.0, 100.0)
         qos = tuple(q.strip() for q in args.qos.split(",") if q.strip())
         if not qos or any(q not in ("qos1", "qos2", "custom") for q in qos):
-            raise ValueError(f"--qos: a comma-separated list of qos1, qos2, custom (got {args.qos!r})")
+            raise ValueError("--qos: a comma-separated list of qos1, qos2, custom "
+                             f"(got {args.qos!r})")
         if not 1 <= args.seeds <= 100:
             raise ValueError(f"--seeds: must be an integer in [1, 100] (got {args.seeds})")
         sw = Sweep(args.scenario, tuple(args.overrides), losses, qos, args.seeds, args.injector)
@@ -79,7 +81,7 @@ def _failover(args: argparse.Namespace, s) -> tuple[int, str | None]:
         report = run_failover(s, args.scenario, tuple(args.overrides), out, args.kill_at)
     except ValueError as exc:
         return 2, str(exc)
-    print(json.dumps({k: report[k] for k in ("detect_time", "reform_time", "min_follower_separation",
-                                              "new_leader", "reformed")}, indent=2))
+    keys = ("detect_time", "reform_time", "min_follower_separation", "new_leader", "reformed")
+    print(json.dumps({k: report[k] for k in keys}, indent=2))
     print(f"outputs in {out}/ (failover.json, failover.png, agents/)")
     return (0 if report["reformed"] else 1), None

@@ -41,7 +41,8 @@ def run_failover(s: Scenario, source: str, overrides: tuple[str, ...], out: Path
     overrides = tuple(overrides)
     if not s.failover.backups:
         if s.followers < 2:
-            raise ValueError("followers: failover needs at least 2 followers (a backup and one more)")
+            raise ValueError("followers: failover needs at least 2 followers "
+                             "(a backup and one more)")
         overrides += ("failover.backups=[1]",)
         s = load(source, overrides)
     if kill_at is None:
@@ -89,7 +90,8 @@ def analyse(s: Scenario, rec: AgentRecords, agents_dir: Path, kill_wall: float,
     return {
         "kill_at": kill_t, "new_leader": new, "backups": list(s.failover.backups),
         "lease": s.failover.lease, "failsafe_timeout": s.failsafe.timeout,
-        "detect_time": max(detect), "detect_time_per_follower": dict(zip(map(str, rest), detect)),
+        "detect_time": max(detect),
+        "detect_time_per_follower": dict(zip(map(str, rest), detect, strict=True)),
         "failsafe_time_after_kill": max(failsafe),
         "takeover_time": takeovers[0] if takeovers else math.inf,
         "reform_time": float(reform_t), "reformed": reformed,

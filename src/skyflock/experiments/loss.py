@@ -72,7 +72,8 @@ def run_sweep(sw: Sweep, out: Path, log: Callable[[str], None] = print) -> list[
         for loss in sw.losses:
             for seed in range(1, sw.seeds + 1):
                 name = f"{q}-loss{loss:g}-seed{seed}"
-                log(f"[{len(rows) + 1}/{len(sw.qos) * len(sw.losses) * sw.seeds}] {name} ({injector})")
+                total = len(sw.qos) * len(sw.losses) * sw.seeds
+                log(f"[{len(rows) + 1}/{total}] {name} ({injector})")
                 rows.append(run_one(sw, q, loss, seed, injector, out / "runs" / name))
                 write_tables(rows, out)
     if rows:
@@ -172,20 +173,25 @@ def summary_table(rows: Sequence[dict]) -> str:
     for q in dict.fromkeys(r["qos"] for r in rows):
         for loss in dict.fromkeys(r["loss"] for r in rows if r["qos"] == q):
             g = [r for r in rows if r["qos"] == q and r["loss"] == loss]
-
-            def mean(k: str) -> float:
-                v = [r[k] for r in g if r[k] is not None and math.isfinite(r[k])]
-                return float(np.mean(v)) if v else math.nan
-
-            lines.append("| " + " | ".join((
-                q, f"{loss:g}", str(len(g)), f"{100 * mean('measured_packet_loss'):.1f} %",
-                f"{100 * mean('delivered_fraction'):.1f} %",
-                f"{1000 * mean('sample_age_p50'):.1f} / {1000 * mean('sample_age_p99'):.0f}",
-                f"{mean('failsafe_time'):.2f}",
-                f"{sum(r['followers_lost_leader'] for r in g)} → "
-                f"{sum(r['followers_in_failsafe'] for r in g)}",
-                str(max(r["stale_formation_ticks"] for r in g)),
-                f"{min(r['min_follower_separation'] for r in g):.2f}",
-                f"{sum(bool(r['converged']) for r in g)}/{len(g)}",
-            )) + " |")
+            lines.append(_summary_row(q, loss, g))
     return "\n".join(lines) + "\n"
+
+
+def _summary_row(q: str, loss: float, g: Sequence[dict]) -> str:
+    """The line of :func:`summary_table` for one QoS x loss, over its runs ``g``."""
+
+    def mean(k: str) -> float:
+        v = [r[k] for r in g if r[k] is not None and math.isfinite(r[k])]
+        return float(np.mean(v)) if v else math.nan
+
+    return "| " + " | ".join((
+        q, f"{loss:g}", str(len(g)), f"{100 * mean('measured_packet_loss'):.1f} %",
+        f"{100 * mean('delivered_fraction'):.1f} %",
+        f"{1000 * mean('sample_age_p50'):.1f} / {1000 * mean('sample_age_p99'):.0f}",
+        f"{mean('failsafe_time'):.2f}",
+        f"{sum(r['followers_lost_leader'] for r in g)} → "
+        f"{sum(r['followers_in_failsafe'] for r in g)}",
+        str(max(r["stale_formation_ticks"] for r in g)),
+        f"{min(r['min_follower_separation'] for r in g):.2f}",
+        f"{sum(bool(r['converged']) for r in g)}/{len(g)}",
+    )) + " |"

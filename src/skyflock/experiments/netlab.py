@@ -104,7 +104,7 @@ class NetLab:
             self._nft(h, self._ruleset())
 
     def _ruleset(self) -> str:
-        permille = int(round(1000 * self.loss))
+        permille = round(1000 * self.loss)
         drop = (f"meta l4proto udp numgen random mod 1000 < {permille} counter drop"
                 if permille else "")
         return (f"table inet {TABLE} {{\n chain input {{\n"

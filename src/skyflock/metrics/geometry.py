@@ -24,8 +24,8 @@ def min_pairwise_distance(pos: Array) -> float:
         d = np.einsum("ijk,ijk->ij", diff, diff)
         np.fill_diagonal(d, np.inf)
         return float(np.sqrt(d.min()))
-    dist, _ = cKDTree(pos).query(pos, k=2)
-    return float(dist[:, 1].min())
+    dist, _ = cKDTree(pos).query(pos, k=2)  # (M, 2): each row's own point, then its nearest
+    return float(np.asarray(dist)[:, 1].min())
 
 
 def radius_errors(state: Array, prm: FormationParams) -> Array:

@@ -57,8 +57,10 @@ def summarize(res: Result) -> dict[str, Any]:
         att_rms = float(np.sqrt(np.mean(res.attitude_error**2)))
     else:
         final = rms = track_rms = att_rms = math.nan
-    sep = min(res.min_separation_run, float(np.min(res.separation)) if len(res.separation) else math.inf)
+    sep_sampled = float(np.min(res.separation)) if len(res.separation) else math.inf
+    sep = min(res.min_separation_run, sep_sampled)
     settle = settling_time(res.times, err, r)
+    simulated = float(res.times[-1]) if len(res.times) else 0.0
     completed = res.exit_status == "completed"
     converged = bool(
         completed and final < SETTLE_FRACTION * r
@@ -74,13 +76,15 @@ def summarize(res: Result) -> dict[str, Any]:
         "settling_time": settle,
         "attitude_tracking_error_rms": att_rms,
         "rate_controller": s.control.rate_controller,
-        "simulated_time": float(res.times[-1]) if len(res.times) else 0.0,
+        "simulated_time": simulated,
         "wall_time": res.wall_time,
-        "real_time_factor": (float(res.times[-1]) / res.wall_time) if len(res.times) and res.wall_time > 0 else None,
+        "real_time_factor": simulated / res.wall_time
+        if len(res.times) and res.wall_time > 0 else None,
     }
     a = res.analysis
     if a is not None:
-        held = bool(res.sigma_max <= s.l1.sigma_bound and res.sigma_rate_max <= s.l1.sigma_rate_bound)
+        held = bool(res.sigma_max <= s.l1.sigma_bound
+                    and res.sigma_rate_max <= s.l1.sigma_rate_bound)
         out.update(
             lyapunov_V_initial=float(np.max(res.lyapunov[0])) if len(res.times) else None,
             lyapunov_V_final=float(np.max(res.lyapunov[-1])) if len(res.times) else None,

@@ -18,7 +18,7 @@ def loss_figure(rows: Sequence[dict], path: Path) -> Path:
             ("min_follower_separation", "min follower separation [m]"))
     for q in sorted({r["qos"] for r in rows}):
         losses = sorted({r["loss"] for r in rows if r["qos"] == q})
-        for ax, (k, label) in zip(axes, keys):
+        for ax, (k, label) in zip(axes, keys, strict=True):
             per = [np.array([np.nan if r[k] is None else r[k] for r in rows
                              if r["qos"] == q and r["loss"] == x], dtype=float) for x in losses]
             mean = np.array([np.nanmean(v) if np.any(np.isfinite(v)) else np.nan for v in per])

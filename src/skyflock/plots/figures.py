@@ -6,12 +6,12 @@ from pathlib import Path
 
 import matplotlib
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402  (backend must be chosen first)
-import numpy as np  # noqa: E402
+matplotlib.use("Agg")  # before pyplot is imported: the backend is chosen once
+import matplotlib.pyplot as plt
+import numpy as np
 
-from ..dynamics import POS  # noqa: E402
-from ..sim.result import Result  # noqa: E402
+from ..dynamics import POS
+from ..sim.result import Result
 
 DPI = 120
 
@@ -37,7 +37,8 @@ def write_all(res: Result, out: Path) -> list[Path]:
 
 def _paths(ax, res: Result, label_prefix: str = "", alpha: float = 1.0) -> None:
     x = res.states[:, :, POS]
-    ax.plot(res.reference[:, 0], res.reference[:, 1], "k--", lw=1, label=f"{label_prefix}leader reference")
+    ax.plot(res.reference[:, 0], res.reference[:, 1], "k--", lw=1,
+            label=f"{label_prefix}leader reference")
     ax.plot(x[:, 0, 0], x[:, 0, 1], color="C3", lw=2.2, alpha=alpha, label=f"{label_prefix}leader")
     for i in range(1, x.shape[1]):
         ax.plot(x[:, i, 0], x[:, i, 1], color=f"C{(i - 1) % 3}", lw=1.2, alpha=alpha,
@@ -55,7 +56,8 @@ def trajectories(res: Result, path: Path) -> Path:
     c = res.states[-1, 0, POS]
     th = np.linspace(0.0, 2.0 * np.pi, 200)
     r = res.scenario.formation.radius
-    ax.plot(c[0] + r * np.cos(th), c[1] + r * np.sin(th), ":", color="0.4", label=f"r = {r:g} m at end")
+    ax.plot(c[0] + r * np.cos(th), c[1] + r * np.sin(th), ":", color="0.4",
+            label=f"r = {r:g} m at end")
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
@@ -70,7 +72,8 @@ def formation(res: Result, path: Path) -> Path:
     s = res.scenario
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(7.0, 5.6), sharex=True)
     for i in range(res.radius_error.shape[1]):
-        a1.plot(res.times, res.radius_error[:, i], lw=1, label=f"follower {i + 1}" if i < 8 else None)
+        a1.plot(res.times, res.radius_error[:, i], lw=1,
+                label=f"follower {i + 1}" if i < 8 else None)
     band = 0.05 * s.formation.radius
     a1.axhspan(-band, band, color="g", alpha=0.12, label="5 % of r")
     a1.set_ylabel("d_ci - r [m]")
@@ -95,7 +98,8 @@ def l1_analysis(res: Result, path: Path) -> Path:
         a1.semilogy(res.times, np.maximum(res.prediction_error[:, i], floor), lw=0.9,
                     label="leader" if i == 0 else (f"follower {i}" if i < 8 else None))
     if res.analysis is not None:
-        a1.axhline(res.analysis.prediction_error_bound, color="k", ls="--", lw=1, label="Lyapunov bound")
+        a1.axhline(res.analysis.prediction_error_bound, color="k", ls="--", lw=1,
+                   label="Lyapunov bound")
     a1.set_ylabel("|x~|_inf [rad/s]")
     a1.legend(fontsize=7, ncol=3)
     a1.grid(alpha=0.3, which="both")
@@ -108,11 +112,14 @@ def l1_analysis(res: Result, path: Path) -> Path:
     return _save(fig, path)
 
 
+def _run_label(res: Result) -> str:
+    s = res.scenario
+    return f"{s.control.rate_controller}, uncertainty {s.uncertainty.inertia:.0%}"
+
+
 def comparison(res: Result, path: Path) -> Path:
     """This run beside its comparison runs (baseline controller, nominal inertia)."""
-    runs = {f"{res.scenario.control.rate_controller}, uncertainty {res.scenario.uncertainty.inertia:.0%}": res}
-    for other in res.comparisons.values():
-        runs[f"{other.scenario.control.rate_controller}, uncertainty {other.scenario.uncertainty.inertia:.0%}"] = other
+    runs = {_run_label(r): r for r in (res, *res.comparisons.values())}
     fig, axes = plt.subplots(1, len(runs) + 1, figsize=(4.2 * (len(runs) + 1), 4.4))
     for ax, (label, r) in zip(axes[:-1], runs.items(), strict=True):
         _paths(ax, r)

@@ -67,13 +67,14 @@ class DdsParams:
     tick_timeout: float = 0.05  # [s] wall time a lockstep tick waits for samples in flight
     interface: str = "lo"  # network interface; anything but lo leaves this machine
     config_file: str = ""  # a complete Cyclone DDS XML configuration to use instead
-    xmit_loss: float = 0.0  # fraction of outgoing packets Cyclone drops (its XmitLossiness test option)
+    xmit_loss: float = 0.0  # fraction of outgoing packets Cyclone drops (XmitLossiness test option)
     position_bound: float = 1e4  # [m] samples beyond are rejected
     speed_bound: float = 100.0  # [m/s] samples beyond are rejected
     future_tolerance: float = 0.5  # [s] samples stamped further ahead are rejected
     security: str = "none"  # none | dds-security (OMG DDS Security 1.1; needs 'make secure-setup')
     pki_dir: str = ""  # with dds-security: the folder 'skyflock pki init' wrote
-    tick_phase: str = "staggered"  # agents: staggered (vehicle k ticks k/N of a period late) | aligned
+    # agents: staggered (vehicle k ticks k/N of a period late) | aligned
+    tick_phase: str = "staggered"
 
 
 @dataclass(frozen=True)

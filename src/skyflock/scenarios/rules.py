@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from itertools import pairwise
 from typing import Any
 
 INF = math.inf
@@ -118,14 +119,15 @@ class Rows4:
     def check(self, key: str, v: Any) -> tuple[tuple[float, float, float, float], ...]:
         if not isinstance(v, (list, tuple)):
             raise ScenarioError(f"{key}: must be {self.describe()} (got {v!r:.80})")
-        rows = []
+        rows: list[tuple[float, float, float, float]] = []
         for row in v:
             if not _numbers(row, 4, 1e6):
                 raise ScenarioError(f"{key}: must be {self.describe()} (got row {row!r:.60})")
-            rows.append(tuple(float(x) for x in row))
-        if any(b[0] <= a[0] for a, b in zip(rows, rows[1:], strict=False)):
+            t, x, y, z = (float(c) for c in row)
+            rows.append((t, x, y, z))
+        if any(b[0] <= a[0] for a, b in pairwise(rows)):
             raise ScenarioError(f"{key}: must be {self.describe()} (times not increasing)")
-        return tuple(rows)  # type: ignore[return-value]
+        return tuple(rows)
 
 
 @dataclass(frozen=True)

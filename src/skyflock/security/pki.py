@@ -34,7 +34,8 @@ ORGANISATION = "skyflock"
 CA_CERT, CA_KEY = "ca.pem", "ca.key"
 GOVERNANCE, PERMISSIONS = "governance.p7s", "permissions.p7s"
 MANIFEST = "pki.json"
-_CA_EXT = "basicConstraints=critical,CA:TRUE\nkeyUsage=critical,keyCertSign,cRLSign,digitalSignature\n"
+_CA_EXT = ("basicConstraints=critical,CA:TRUE\n"
+           "keyUsage=critical,keyCertSign,cRLSign,digitalSignature\n")
 _LEAF_EXT = "basicConstraints=critical,CA:FALSE\nkeyUsage=critical,digitalSignature,keyAgreement\n"
 
 

@@ -84,7 +84,8 @@ class Circle:
     def sample(self, t: float) -> Sample:
         w = 2.0 * math.pi / self.period
         dist, speed, accel = _ramped_progress(t - self.start_time, self.ramp)
-        return _on_circle(self.center, self.radius, self.start_angle + w * dist, w * speed, w * accel)
+        angle = self.start_angle + w * dist
+        return _on_circle(self.center, self.radius, angle, w * speed, w * accel)
 
 
 @dataclass(frozen=True)
