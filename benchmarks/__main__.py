@@ -60,10 +60,10 @@ def run(quick: bool, out: Path, only: tuple[str, ...] = SECTIONS) -> dict:
             vps, x = rotorpy_bench.rotorpy_steps_per_s(0.5 if quick else 5.0)
             raw["rotorpy"] = dict(x, vehicle_steps_per_s=vps)
             if paper_vps is not None:
-                rows.append(Row("paper-fig3, ideal: vehicle-steps/s against RotorPy 3.0 (1 vehicle, "
-                                "1 kHz, Environment.run)", paper_vps, "vehicle-steps/s",
-                                "RotorPy 3.0 vehicle-steps/s", vps, "ratio >= 25",
-                                check(paper_vps / vps, ">=", 25.0)))
+                rows.append(Row("paper-fig3, ideal: vehicle-steps/s against RotorPy 3.0 "
+                                "(1 vehicle, 1 kHz, Environment.run)", paper_vps,
+                                "vehicle-steps/s", "RotorPy 3.0 vehicle-steps/s", vps,
+                                "ratio >= 25", check(paper_vps / vps, ">=", 25.0)))
     if "dds" in only:
         from .ddsbench import dds_rows
 

@@ -36,7 +36,8 @@ from skyflock.dynamics import (
 )
 
 
-def probe(cascade: CascadeParams, uncertainty: float = 1.0, dt: float = 1e-3) -> tuple[float, float]:
+def probe(cascade: CascadeParams, uncertainty: float = 1.0,
+          dt: float = 1e-3) -> tuple[float, float]:
     q = QuadrotorParams()
     ctrl = L1RateController(design(L1Params(), q.inertia, dt))
     true_inertia = (q.inertia * (1.0 + uncertainty))[None]

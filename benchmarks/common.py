@@ -63,7 +63,8 @@ def machine() -> dict:
     model = ""
     try:
         with open("/proc/cpuinfo", encoding="utf-8") as fh:
-            model = next((ln.split(":", 1)[1].strip() for ln in fh if ln.startswith("model name")), "")
+            names = (ln.split(":", 1)[1].strip() for ln in fh if ln.startswith("model name"))
+            model = next(names, "")
     except OSError:
         pass
     try:
@@ -91,7 +92,8 @@ def fmt(x: float) -> str:
 
 def table(rows: list[Row], skipped: list[Skipped]) -> str:
     """A Markdown table of the rows (and the skipped benchmarks with their reasons)."""
-    head = "| benchmark | value | unit | baseline (same run) | baseline value | ratio | target | met |"
+    head = ("| benchmark | value | unit | baseline (same run) | baseline value | ratio | target "
+            "| met |")
     lines = [head, "|---|---|---|---|---|---|---|---|"]
     for r in rows:
         met = "" if r.met is None else ("yes" if r.met else "NO")

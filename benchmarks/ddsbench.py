@@ -66,7 +66,8 @@ def _sample(seq: int = 0) -> VehicleState:
 
 def _peer(args: list[str]) -> subprocess.Popen:
     return subprocess.Popen([sys.executable, "-m", "benchmarks.peer", *args],
-                            stdout=subprocess.PIPE, text=True, cwd=os.path.dirname(os.path.dirname(__file__)))
+                            stdout=subprocess.PIPE, text=True,
+                            cwd=os.path.dirname(os.path.dirname(__file__)))
 
 
 def _matched(ep: Endpoints, timeout: float = 10.0) -> None:

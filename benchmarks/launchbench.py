@@ -54,9 +54,11 @@ def launch_rows(quick: bool, out: Path) -> tuple[list[Row], dict]:
            "agents_reporting_cpu": len(cpu), "agent_exit_codes": comm.get("agent_exit_codes"),
            "deadline_misses": misses, "dds_deadline_missed": dds_missed,
            "tick_profile": comm.get("tick_profile"),
-           "main_thread_cpu_time": comm.get("main_thread_cpu_time"), "dds_events": comm.get("dds_events", {}),
+           "main_thread_cpu_time": comm.get("main_thread_cpu_time"),
+           "dds_events": comm.get("dds_events", {}),
            "late_ticks": comm["late_ticks"], "cpu_time": comm["cpu_time"],
-           "sample_age_p99": comm["sample_age_p99"], "delivered_fraction": comm["delivered_fraction"],
+           "sample_age_p99": comm["sample_age_p99"],
+           "delivered_fraction": comm["delivered_fraction"],
            "write_timeouts": comm.get("write_timeouts")}
     period = 1.0 / sc["control"]["outer_rate"]
     stalls, worst = swarm_stalls(run_dir / "agents", period)

@@ -122,7 +122,7 @@ def sink(tag: str, kind: str, seconds: float) -> None:
                 if last is not None and time.perf_counter() - last > 1.0:
                     break  # the writer has stopped
                 continue
-            got = (ep.reader.take(N=256) if kind == "swarm" else take_vehicle_states(ep.reader, 256))
+            got = ep.reader.take(N=256) if kind == "swarm" else take_vehicle_states(ep.reader, 256)
             now = time.perf_counter()
             for s in got:
                 if s.sample_info.valid_data:

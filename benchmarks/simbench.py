@@ -30,7 +30,8 @@ def swarm(followers: int, duration: float) -> list[str]:
     r = max(3.0, 1.001 * min_ring_radius(followers, 2.0))
     start = max(7.0, (2.4 + 0.6) / (2.0 * math.sin(math.pi / max(followers, 2))) * 1.05)
     return [f"followers={followers}", f"formation.radius={r:.6f}", f"initial.radius={start:.6f}",
-            "initial.jitter=0.3", f"duration={duration}", f"output.record_rate={SCALING_RECORD_RATE}"]
+            "initial.jitter=0.3", f"duration={duration}",
+            f"output.record_rate={SCALING_RECORD_RATE}"]
 
 
 def _timed(over: list[str], fast: bool, repeats: int) -> tuple[float, float, int]:

@@ -29,7 +29,8 @@ RUNS = [
 
 def main(root: str = "out/transports") -> None:
     print("| transport | radius error final [m] | min separation [m] | settling [s] | "
-          "delivered | lost (seq gaps) | sample age p50 / p99 [ms] | time in failsafe [s] | converged |")
+          "delivered | lost (seq gaps) | sample age p50 / p99 [ms] | time in failsafe [s] | "
+          "converged |")
     print("|---|---|---|---|---|---|---|---|---|")
     for i, (label, cmd, scen, over) in enumerate(RUNS):
         out = Path(root) / f"{i}-{scen}"
@@ -47,7 +48,8 @@ def main(root: str = "out/transports") -> None:
         else:
             dl, lost, age = "100 % (direct)", "0", "0 / 0"
         print(f"| {label} | {m['formation_radius_error_final']:.2g} | "
-              f"{m['min_follower_separation']:.3g} | {m['settling_time']} | {dl} | {lost} | {age} | "
+              f"{m['min_follower_separation']:.3g} | {m['settling_time']} | "
+              f"{dl} | {lost} | {age} | "
               f"{c.get('failsafe_time', 0.0):.2f} | {m['converged']} |")
 
 

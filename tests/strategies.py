@@ -149,7 +149,8 @@ def raw_vehicle_states() -> st.SearchStrategy:
 def toml_values() -> st.SearchStrategy:
     """Any value a TOML document can hold, extreme numbers included."""
     scalars = st.one_of(
-        st.booleans(), st.integers(-(2**63), 2**63 - 1), st.floats(allow_nan=True, allow_infinity=True),
+        st.booleans(), st.integers(-(2**63), 2**63 - 1),
+        st.floats(allow_nan=True, allow_infinity=True),
         st.text(max_size=30), st.sampled_from(["qos1", "qos2", "l1", "baseline", "ring", "hover",
                                                "semicircle", "3d", "inf", "nan", ""]),
     )
@@ -163,14 +164,16 @@ def scenario_documents() -> st.SearchStrategy:
     keys = sorted(RULES)
     top = [k for k in keys if "." not in k]
     sections = sorted({k.split(".", 1)[0] for k in keys if "." in k})
-    section_keys = {s: [k.split(".", 1)[1] for k in keys if k.startswith(s + ".")] for s in sections}
+    section_keys = {s: [k.split(".", 1)[1] for k in keys if k.startswith(s + ".")]
+                    for s in sections}
     known = st.sampled_from(top) | st.text(min_size=1, max_size=12)
 
     def section(name: str) -> st.SearchStrategy:
         sub = st.sampled_from(section_keys[name]) | st.text(min_size=1, max_size=10)
         return st.dictionaries(sub, toml_values(), max_size=6)
 
-    sec = st.sampled_from(sections).flatmap(lambda n: st.tuples(st.just(n), section(n) | toml_values()))
+    sec = st.sampled_from(sections).flatmap(
+        lambda n: st.tuples(st.just(n), section(n) | toml_values()))
     return st.tuples(
         st.dictionaries(known, toml_values(), max_size=6), st.lists(sec, max_size=4)
     ).map(lambda t: {**t[0], **dict(t[1])})

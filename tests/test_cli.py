@@ -82,8 +82,10 @@ def test_resolved_scenario_repeats_the_run(tmp_path: Path) -> None:
         (["--set", "colour=red"], "colour: unknown key"),
         (["--set", "followers=8", "--set", "formation.radius=2"],
          "formation.radius: 8 followers at spacing 2 m need radius >= 2.613 m (got 2)"),
-        (["--set", "uncertainty.inertia=-2"], "uncertainty.inertia: must be a number in [-0.9, 10]"),
-        (["--set", "control.rate_controller=pid"], "control.rate_controller: must be one of 'l1', 'baseline'"),
+        (["--set", "uncertainty.inertia=-2"],
+         "uncertainty.inertia: must be a number in [-0.9, 10]"),
+        (["--set", "control.rate_controller=pid"],
+         "control.rate_controller: must be one of 'l1', 'baseline'"),
         (["--set", "vehicle.motor_force_max=0.5"], "vehicle.motor_force_max: must be >="),
         (["--set", "noequals"], "expected KEY=VALUE"),
     ],
@@ -109,7 +111,8 @@ def test_bad_override_is_one_line_exit_2(tmp_path: Path, args: list[str], fragme
         ("[formation]\nradius = -3\n", "formation.radius: must be a number in (0, 100000]"),
         ("formation = 3\n", "formation: must be a table"),
         ("[leader]\nstart = [0, 0]\n", "leader.start: must be a list of 3 finite numbers"),
-        ("[leader]\ntrajectory = 'waypoints'\nwaypoints = [[0, 0, 0, 5]]\n", "leader.waypoints: needs at least 2"),
+        ("[leader]\ntrajectory = 'waypoints'\nwaypoints = [[0, 0, 0, 5]]\n",
+         "leader.waypoints: needs at least 2"),
         ("[leader]\nwaypoints = [[1, 0, 0, 5], [0, 1, 0, 5]]\n", "times not increasing"),
         ("followers = 3\n[initial]\nradius = 1.0\n", "initial.radius:"),
     ],
@@ -166,8 +169,8 @@ def test_progress_bar_on_a_terminal(tmp_path: Path) -> None:
     master, slave = pty.openpty()
     proc = subprocess.Popen(
         # long enough in wall time for the bar's 2 s delay at a few hundred times real time
-        [*CMD, "run", "paper-fig3", "--out", str(tmp_path / "o"), "--no-plots", "--set", "duration=5000",
-         "--set", "output.record_rate=1"],
+        [*CMD, "run", "paper-fig3", "--out", str(tmp_path / "o"), "--no-plots",
+         "--set", "duration=5000", "--set", "output.record_rate=1"],
         stdout=subprocess.DEVNULL, stderr=slave, stdin=subprocess.DEVNULL,
     )
     os.close(slave)

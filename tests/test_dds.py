@@ -11,8 +11,8 @@ import pytest
 from cyclonedds.pub import DataWriter
 from cyclonedds.sub import DataReader
 from cyclonedds.topic import Topic
-
 from ddsutil import isolated_domain, participant, wait_until
+
 from skyflock.comms.compat import (
     offered_incompatible_qos,
     publication_matched,
@@ -22,8 +22,13 @@ from skyflock.comms.compat import (
 )
 from skyflock.comms.contracts import SwarmSnapshot
 from skyflock.comms.dds import DdsSettings, DdsTransport, close
+from skyflock.comms.messages import (
+    FORMATION_CONFIG_TOPIC,
+    VEHICLE_STATE_TOPIC,
+    FormationConfig,
+    VehicleState,
+)
 from skyflock.comms.qos import CONFIG_QOS, QOS1, QOS2, QosProfile
-from skyflock.comms.messages import FORMATION_CONFIG_TOPIC, VEHICLE_STATE_TOPIC, FormationConfig, VehicleState
 
 
 def state(i: int = 0, seq: int = 1, stamp: float = 0.0, **kw) -> VehicleState:
@@ -87,7 +92,7 @@ def test_qos1_keep_last_slow_reader_gets_only_newest(pair) -> None:
 
 
 def test_late_joiner_gets_formation_config(pair) -> None:
-    """A follower that starts after the leader published FormationConfig gets it (TRANSIENT_LOCAL)."""
+    """A follower started after the leader published FormationConfig gets it (TRANSIENT_LOCAL)."""
     a, b = pair
     q = CONFIG_QOS.to_qos()
     w = DataWriter(a, Topic(a, FORMATION_CONFIG_TOPIC, FormationConfig, qos=q), qos=q)
@@ -113,7 +118,7 @@ def test_volatile_late_joiner_gets_nothing_old(pair) -> None:
 
 
 def test_reliable_reader_best_effort_writer_is_incompatible(pair) -> None:
-    """A reliable reader and a best-effort writer raise the incompatible-QoS event and exchange nothing."""
+    """A reliable reader and a best-effort writer raise incompatible QoS and exchange nothing."""
     a, b = pair
     w, r = link(a, b, QOS1, QOS2)
     assert wait_until(lambda: requested_incompatible_qos(r)[0] >= 1)
@@ -126,7 +131,7 @@ def test_reliable_reader_best_effort_writer_is_incompatible(pair) -> None:
 
 
 def test_deadline_first_miss_between_d_and_2d(pair) -> None:
-    """With deadline D the reader's first deadline miss comes between D and 2 D after the last sample."""
+    """With deadline D the reader's first miss comes between D and 2 D after the last sample."""
     a, b = pair
     d = 0.2
     prof = QosProfile(reliability="reliable", history="keep_last", depth=1, deadline=d)
@@ -196,7 +201,7 @@ BAD = {
 
 @pytest.mark.parametrize("reason", [*BAD, "sequence_backwards"])
 def test_bad_samples_rejected_and_counted(transport, reason: str) -> None:
-    """A bad sample (hostile raw writer, or a replay) is rejected, counted, and never reaches a controller."""
+    """A bad sample (hostile raw writer, or a replay) is rejected, counted, never passed on."""
     tr, domain_id = transport
     hostile = participant(domain_id)
     w = DataWriter(hostile, Topic(hostile, VEHICLE_STATE_TOPIC, VehicleState, qos=QOS2.to_qos()),
@@ -217,18 +222,20 @@ def test_bad_samples_rejected_and_counted(transport, reason: str) -> None:
     time.sleep(0.2)
     view = tr.exchange(_snapshot(4, 0.01))
     assert tr.statistics()["rejected"] == expected
-    np.testing.assert_array_equal(view.leader_position, np.tile(_snapshot(4, 0.01).position[0], (3, 1)))
+    sent = _snapshot(4, 0.01).position
+    np.testing.assert_array_equal(view.leader_position, np.tile(sent[0], (3, 1)))
     for i in range(3):
         for j in range(3):
             if i != j:
-                np.testing.assert_array_equal(view.peer_position[i, j], _snapshot(4, 0.01).position[j + 1])
+                np.testing.assert_array_equal(view.peer_position[i, j], sent[j + 1])
     close(hostile)
 
 
 def test_silent_leader_ages_and_returns(transport) -> None:
-    """When the leader stops writing, followers keep its last state with a growing age; it returns fresh."""
+    """A silent leader: followers keep its last state with a growing age; it returns fresh."""
     tr, _ = transport
-    tr.settings = DdsSettings(QOS2, "qos2", domain_id=tr.settings.domain_id, leader_silent=(0.05, 0.1))
+    tr.settings = DdsSettings(QOS2, "qos2", domain_id=tr.settings.domain_id,
+                              leader_silent=(0.05, 0.1))
     for k in range(15):
         view = tr.exchange(_snapshot(4, round(k * 0.01, 2)))
         if 5 <= k < 10:

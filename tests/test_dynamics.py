@@ -283,11 +283,12 @@ def _eq5(rates, inertia, forces, params):
     omega = om[:, 0] - om[:, 1] + om[:, 2] - om[:, 3]
     e3 = np.array([0.0, 0.0, 1.0])
     gyro = params.rotor_inertia * np.cross(rates, e3) * omega[:, None]
-    return (-np.cross(rates, inertia * rates) - gyro - params.drag_rotational * rates + tau) / inertia
+    drag = params.drag_rotational * rates
+    return (-np.cross(rates, inertia * rates) - gyro - drag + tau) / inertia
 
 
 def test_pure_yaw_rate_with_unequal_rotors():
-    """Pure yaw rate, unequal rotor speeds: angular acceleration is eq. (5); the gyro term vanishes."""
+    """Pure yaw rate, unequal rotor speeds: angular acceleration is eq. (5); no gyro term."""
     forces = np.array([[1.6, 1.0, 1.4, 1.1]])
     inputs = RotorInputs.from_forces(forces, P)
     assert abs(inputs.omega_sum[0]) > 10.0  # rotor speeds really are unequal
@@ -302,7 +303,7 @@ def test_pure_yaw_rate_with_unequal_rotors():
 
 @pytest.mark.parametrize("inertia_row", [(0.0069, 0.0069, 0.0129), (0.0069, 0.0101, 0.0129)])
 def test_gyroscopic_terms_match_eq5(inertia_row):
-    """Roll, pitch and yaw rates with unequal rotors: derivative's angular accelerations are eq. (5)."""
+    """Roll, pitch and yaw rates, unequal rotors: derivative's angular accelerations are eq. (5)."""
     rng = np.random.default_rng(7)
     n = 6
     forces = rng.uniform(0.3, 3.5, (n, 4))
@@ -350,7 +351,7 @@ def test_motor_speeds_from_forces():
 # --- one vehicle and five identical vehicles ---------------------------------------------
 
 def test_single_and_identical_swarm_agree():
-    """N = 1 and N = 5 identical rows give identical results for mix, unmix, allocate, derivative, rk4."""
+    """N = 1 and N = 5 identical rows agree for mix, unmix, allocate, derivative and rk4."""
     f1 = np.array([[1.9, 0.6, 1.1, 1.6]])
     f5 = np.tile(f1, (5, 1))
     s1 = np.array([[0.1, 0.2, 3.0, 1.0, -0.5, 0.2, 0.3, -0.2, 0.5, 1.0, -2.0, 0.7]])

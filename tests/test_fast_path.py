@@ -195,7 +195,7 @@ def test_compiled_guard_is_the_numpy_guard(action, ages) -> None:
     s = load("paper-fig6", [f"failsafe.action={action}"])
     prm, dt = outer_params(s, s.l1.adaptation_rate), 1.0 / s.control.outer_rate
     a, b = FollowerGuard(3), FollowerGuard(3)
-    pos = np.random.default_rng(3).normal(size=(3, 3)) + [0.0, 0.0, 5.0]
+    pos = np.random.default_rng(3).normal(size=(3, 3)) + np.array([0.0, 0.0, 5.0])
     for age in ages:
         pos += 0.01
         ma = a.update(s, pos, np.array(age), dt)

@@ -122,7 +122,7 @@ def test_repulsion_pair_known_value():
 @fast(25)
 @given(large_swarms())
 def test_dense_and_tree_paths_agree(swarm):
-    """_repulsion_dense and _repulsion_tree agree to 1e-12 with peers = pos and with distinct peers."""
+    """_repulsion_dense and _repulsion_tree agree to 1e-12, with peers = pos and distinct peers."""
     pos, peers, spacing = swarm
     gain = 10.0
     dense_same = _repulsion_dense(pos, pos, spacing, gain)

@@ -12,17 +12,18 @@ import pytest
 from cyclonedds._clayer import ddspy_write
 from cyclonedds.pub import DataWriter
 from cyclonedds.topic import Topic
+from ddsutil import isolated_domain, participant, wait_until
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from strategies import overrides, raw_vehicle_states, scenario_documents
 
-from ddsutil import isolated_domain, participant, wait_until
 from skyflock.comms.dds import DdsSettings, DdsTransport, close
 from skyflock.comms.messages import VEHICLE_STATE_TOPIC, FormationConfig, VehicleState
 from skyflock.comms.qos import QOS2
 from skyflock.comms.validate import REASONS, SampleValidator
 from skyflock.scenarios import Scenario, ScenarioError, from_dict
 from skyflock.scenarios.loader import load
-from strategies import overrides, raw_vehicle_states, scenario_documents
+
 
 def fuzz(n: int) -> settings:
     return settings(max_examples=n, deadline=None, database=None,
@@ -89,7 +90,8 @@ def wire():
     tr.close()
 
 
-GOOD = VehicleState(2, 1, 0.0, [0.0] * 3, [0.0] * 3, [0.0] * 3, [0.0] * 3, [0.0] * 3, 1, 1).serialize()
+GOOD = VehicleState(2, 1, 0.0, [0.0] * 3, [0.0] * 3, [0.0] * 3, [0.0] * 3, [0.0] * 3,
+                    1, 1).serialize()
 
 
 def _snapshot(t: float):
@@ -127,7 +129,7 @@ def test_byte_garbage_on_the_wire_never_reaches_a_controller(wire, data) -> None
 
 @pytest.mark.slow
 def test_hostile_writer_spamming_leaves_the_formation_converged(tmp_path) -> None:
-    """A separate program spamming invalid and impostor samples at 2 kHz all run long changes nothing."""
+    """A program spamming invalid and impostor samples at 2 kHz all run long changes nothing."""
     import subprocess
     import sys
     import time
@@ -143,7 +145,8 @@ def test_hostile_writer_spamming_leaves_the_formation_converged(tmp_path) -> Non
     spam = subprocess.Popen([sys.executable, str(Path(__file__).with_name("hostile_writer.py")),
                              str(tr.settings.domain_id), tr.tag, str(count), "2000"])
     try:
-        assert wait_until(lambda: tr.readers[1].get_subscription_matched_status().current_count >= 4,
+        reader = tr.readers[1]
+        assert wait_until(lambda: reader.get_subscription_matched_status().current_count >= 4,
                           timeout=15)
         time.sleep(1.5)  # it is already spamming when the run starts (the run may take < 1 s)
         res = simulate(s, transport=tr)

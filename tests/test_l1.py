@@ -43,7 +43,8 @@ DT = 1e-3
 @fast(30)
 @given(st.floats(1.0, 500.0), st.floats(0.1, 100.0))
 def test_design_solves_lyapunov_equation(pole, q):
-    """P solves A_m^T P + P A_m = -Q (residual < 1e-9), is symmetric positive definite; k_g = -A_m."""
+    """P solves A_m^T P + P A_m = -Q (residual < 1e-9), is symmetric positive definite;
+    k_g = -A_m."""
     d = design(L1Params(reference_pole=pole, lyapunov_q=q), INERTIA, DT)
     residual = d.a_m.T @ d.p + d.p @ d.a_m + d.q
     assert np.max(np.abs(residual)) < 1e-9
@@ -76,7 +77,8 @@ def test_update_rejects_other_dt():
 
 
 def test_update_single_step_matches_equations():
-    """One update = eq. (17) Euler step, eq. (22) and (12) exact ZOH steps, shortfall and anti-windup."""
+    """One update = eq. (17) Euler step, eq. (22) and (12) exact ZOH steps, shortfall and
+    anti-windup."""
     prm = L1Params()
     d = design(prm, INERTIA, DT)
     ctrl = L1RateController(d)
@@ -117,7 +119,7 @@ def test_update_single_step_matches_equations():
 @fast(60)
 @given(adaptation_runs())
 def test_discrete_adaptation_stays_in_ball(run):
-    """theta <- clip(theta + dt Gamma Proj(theta, y)) keeps |theta| <= theta_max for any y sequence."""
+    """theta <- clip(theta + dt Gamma Proj(theta, y)) keeps |theta| <= theta_max for any y."""
     theta_max, eps, g_dt, theta, ys = run
     theta = theta[None, :]
     for y in ys:
@@ -208,7 +210,8 @@ def test_l1_prediction_error_vanishes_and_sigma_is_learned():
 
 
 def test_l1_tracks_constant_rate_reference():
-    """Constant sigma and constant r != 0: x -> r and the total estimate theta |x| + sigma_hat -> sigma."""
+    """Constant sigma and constant r != 0: x -> r and the total estimate
+    theta |x| + sigma_hat -> sigma."""
     ref = np.array([0.5, -0.2, 0.3])
     _, xt, xs, sig, th, _ = _closed_loop(DT, 2000, (0.0, 0.0, 0.0), ref)
     assert_allclose(xs[-1], ref, atol=1e-6)
@@ -218,7 +221,8 @@ def test_l1_tracks_constant_rate_reference():
 
 
 def test_l1_compensates_saturated_torque_via_applied():
-    """With the applied torque clipped to 0.15 N m the predictor stays consistent (x~ -> 0, x -> 0)."""
+    """With the applied torque clipped to 0.15 N m the predictor stays consistent
+    (x~ -> 0, x -> 0)."""
     d = design(L1Params(), INERTIA, DT)
     ctrl = L1RateController(d)
     x = np.array([[2.0, -2.0, 1.0]])
@@ -278,7 +282,8 @@ def test_lyapunov_nonincreasing_at_fine_dt_with_dt2_tolerance():
 
 
 def test_lyapunov_nonincreasing_with_updated_estimates():
-    """With x~_k paired with the estimates it produced, V is non-increasing to 1e-12 V[0] at dt = 1e-4."""
+    """With x~_k paired with the estimates it produced, V is non-increasing to 1e-12 V[0]
+    at dt = 1e-4."""
     dt = 1e-4
     d = design(L1Params(), INERTIA, dt)
     ctrl = L1RateController(d)
@@ -327,7 +332,10 @@ def _l1_norm_quad(a, w):
     a, w = min(a, w), max(a, w)
     dl = w - a
     ts = 1.0 / a if dl == 0.0 else math.log1p(dl / a) / dl
-    f = lambda t: abs(float(_g(t, a, w)))
+
+    def f(t: float) -> float:
+        return abs(float(_g(t, a, w)))
+
     edges = [0.0, ts] + [ts + k / w for k in (1.0, 5.0, 20.0, 60.0)] + [
         ts + k / a for k in (1.0, 5.0, 20.0, 60.0)]
     edges = sorted(set(edges))
@@ -396,7 +404,8 @@ def test_analyse_condition_consistent(prm, true_scale):
     assert_allclose(res.g_l1_norm, g, rtol=1e-14)
     assert_allclose(res.g_l1_norm, g_l1_norm(prm, INERTIA), rtol=1e-14)
     assert_allclose(res.lipschitz_bound, lip, rtol=1e-12)
-    assert_allclose(res.lipschitz_bound, lipschitz_bound(prm, QP, true_inertia, INERTIA), rtol=1e-14)
+    assert_allclose(res.lipschitz_bound, lipschitz_bound(prm, QP, true_inertia, INERTIA),
+                    rtol=1e-14)
     assert_allclose(res.l1_norm_condition, g * lip, rtol=1e-12)
     assert bool(res.condition_holds) == (g * lip < 1.0)
     assert_allclose(res.filter_bandwidth, prm.filter_gain / INERTIA, rtol=1e-14)
@@ -460,9 +469,11 @@ def test_baseline_gives_reference_dynamics_on_nominal_plant():
 
 
 def test_baseline_residual_is_only_rotor_gyro_term():
-    """With real rotors the only deviation from -a (x - r) is the uncompensated -I_R (x x e3) Omega / I."""
+    """With real rotors the only deviation from -a (x - r) is the uncompensated
+    -I_R (x x e3) Omega / I."""
     rates, ref, a, tau, inputs, xdot = _baseline_rates_dot(gyro=True)
     assert_allclose(inputs.torque, tau, rtol=1e-9, atol=1e-12)  # allocation met the request
-    gyro = -QP.rotor_inertia * np.cross(rates, [0.0, 0.0, 1.0]) * inputs.omega_sum[:, None] / INERTIA
+    e3 = [0.0, 0.0, 1.0]
+    gyro = -QP.rotor_inertia * np.cross(rates, e3) * inputs.omega_sum[:, None] / INERTIA
     assert np.max(np.abs(gyro)) > 1e-3
     assert_allclose(xdot, -a * (rates - ref) + gyro, rtol=1e-10, atol=1e-9)

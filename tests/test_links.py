@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 from hypothesis import given
 from hypothesis import strategies as st
+from strategies import fast
 
 from skyflock.comms.dds import LinkStats
 from skyflock.comms.links import LinkTable
-from strategies import fast
 
 _sample = st.tuples(st.integers(0, 3), st.integers(0, 12), st.floats(-0.5, 2.0),
                     st.booleans())
@@ -27,7 +27,7 @@ def test_link_table_equals_link_stats(takes, deadline) -> None:
         for vid, seq, stamp, keep in rows:
             stats[vid].record(seq, stamp, now, deadline, keep_age=keep)
         if rows:
-            vid, seq, stamp, keep = (np.array(c) for c in zip(*rows))
+            vid, seq, stamp, keep = (np.array(c) for c in zip(*rows, strict=True))
             table.record(vid, seq, stamp, now, keep)
     for i in range(4):
         assert table.summary(i) == stats[i].summary()

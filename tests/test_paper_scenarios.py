@@ -21,7 +21,8 @@ def _check_formation(m: dict, radius: float, spacing: float) -> None:
 
 
 @pytest.mark.parametrize(
-    ("followers", "radius"), [(3, 3.0), (5, 3.0), (8, 4.0)], ids=["fig3", "5-followers", "8-followers"]
+    ("followers", "radius"), [(3, 3.0), (5, 3.0), (8, 4.0)],
+    ids=["fig3", "5-followers", "8-followers"],
 )
 def test_paper_fig3_ring_converges(followers: int, radius: float) -> None:
     """paper-fig3 and its 5- and 8-follower variants converge to the ring without collisions."""
@@ -32,7 +33,7 @@ def test_paper_fig3_ring_converges(followers: int, radius: float) -> None:
 
 
 def test_paper_fig8_l1_tracking_within_twice_nominal() -> None:
-    """With 100 % inertia uncertainty the L1 leader's tracking error stays within 2x the nominal one."""
+    """With 100 % inertia uncertainty the L1 leader's tracking error stays within 2x nominal."""
     s = load("paper-fig8", ["compare=['nominal']"])
     assert s.uncertainty.inertia == 1.0
     res = run(s)
@@ -57,7 +58,7 @@ def test_l1_rejects_unmodelled_torque_better_than_baseline() -> None:
 
 
 def test_relative_damping_holds_the_ring_on_a_moving_leader() -> None:
-    """Leader-relative damping keeps every follower within 5 % of r while the leader flies a line."""
+    """Leader-relative damping keeps every follower within 5 % of r while the leader flies."""
     s = load("paper-fig3", [
         "duration=16", "leader.trajectory='line'", "leader.velocity=[1.5, 0.5, 0]",
         "leader.start_time=6", "formation.damping_mode='relative'",
@@ -69,7 +70,7 @@ def test_relative_damping_holds_the_ring_on_a_moving_leader() -> None:
 
 
 def test_absolute_damping_lags_a_moving_leader() -> None:
-    """The paper's absolute damping leaves the followers behind a moving leader by about b v / K_c."""
+    """The paper's absolute damping leaves followers behind a moving leader by about b v / K_c."""
     s = load("paper-fig3", [
         "duration=16", "leader.trajectory='line'", "leader.velocity=[1.0, 0, 0]",
         "leader.start_time=4",
@@ -81,7 +82,7 @@ def test_absolute_damping_lags_a_moving_leader() -> None:
 
 
 def test_three_dimensional_formation_converges_on_a_sphere() -> None:
-    """With plane = '3d' six followers settle at distance r from the leader in 3D, apart by >= 0.9 L."""
+    """With plane = '3d' six followers settle at r from the leader in 3D, apart by >= 0.9 L."""
     s = load("paper-fig3", ["followers=6", "formation.plane='3d'", "formation.radius=3.5",
                             "initial.jitter=1.0", "duration=20"])
     res = run(s)

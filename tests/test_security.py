@@ -11,6 +11,7 @@ network namespace of its own (root, ``unshare -n``), run as a driver:
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import shutil
@@ -219,7 +220,7 @@ def test_two_authorised_vehicles_exchange_states(pki: Path) -> None:
 @needs_security
 @pytest.mark.parametrize("case", ["no security", "another CA", "read-only"])
 def test_unauthorised_participants_are_refused(pki: Path, other_pki: Path, case: str) -> None:
-    """No security, a certificate of another CA: 0 samples either way; read-only: reads, never writes."""
+    """No security, or another CA's certificate: 0 samples either way; read-only: reads only."""
     intruder = {"no security": ["1", "-"], "another CA": ["1", str(other_pki)],
                 "read-only": ["2", str(pki)]}[case]
     vehicle, other = _pair(["0", str(pki)], intruder)
@@ -305,10 +306,8 @@ def _capture(pki: str) -> dict:
 
     def pump() -> None:
         while not stop.is_set():
-            try:
+            with contextlib.suppress(TimeoutError):
                 frames.append(sock.recv(65535))
-            except TimeoutError:
-                pass
 
     t = threading.Thread(target=pump, daemon=True)
     t.start()

@@ -66,7 +66,7 @@ def test_hover_is_constant():
 
 
 def test_line_waits_then_ramps_then_cruises():
-    """Line: at start before start_time, half the ramp distance at ramp end, then constant velocity."""
+    """Line: at start before start_time, half the ramp distance at ramp end, then constant v."""
     vel = np.array([1.5, -0.5, 0.2])
     line = Line((0.0, 1.0, 2.0), tuple(vel), start_time=1.0, ramp=2.0)
     p, v, a = line.sample(0.5)
@@ -81,7 +81,7 @@ def test_line_waits_then_ramps_then_cruises():
 
 
 def test_circle_speed_after_ramp():
-    """Circle after the ramp: radius kept, speed radius*2*pi/period, centripetal acceleration v^2/R."""
+    """Circle after the ramp: radius kept, speed radius*2*pi/period, centripetal accel v^2/R."""
     c = Circle((1.0, 2.0, 3.0), 4.0, 12.0, start_angle=0.4, start_time=0.5, ramp=3.0)
     speed = 4.0 * 2.0 * math.pi / 12.0
     for t in np.linspace(3.6, 30.0, 40):
@@ -102,9 +102,11 @@ def test_circle_speed_after_ramp():
 def test_semicircle_endpoints(start_angle, direction):
     """Semicircle starts at center + R(cos a0, sin a0) at rest and ends pi later at rest."""
     center, r, tt, t0 = np.array([0.5, 1.0, 2.0]), 5.0, 8.0, 1.0
-    s = Semicircle(tuple(center), r, tt, start_angle=start_angle, start_time=t0, direction=direction)
+    s = Semicircle(tuple(center), r, tt, start_angle=start_angle, start_time=t0,
+                   direction=direction)
     start = center + r * np.array([math.cos(start_angle), math.sin(start_angle), 0.0])
-    end = center + r * np.array([math.cos(start_angle + math.pi), math.sin(start_angle + math.pi), 0.0])
+    a1 = start_angle + math.pi
+    end = center + r * np.array([math.cos(a1), math.sin(a1), 0.0])
     for t in (t0 - 1.0, t0):
         p, v, a = s.sample(t)
         assert_allclose(p, start, atol=1e-12)
@@ -153,12 +155,13 @@ def test_rejoin_starts_at_the_offset_and_ends_on_the_base_smoothly() -> None:
     r = Rejoin(base, off, t0=10.0, duration=2.0)
     np.testing.assert_allclose(r.sample(10.0)[0], base.sample(10.0)[0] + off)
     for t in (12.0, 15.0):
-        for a, b in zip(r.sample(t), base.sample(t)):
+        for a, b in zip(r.sample(t), base.sample(t), strict=True):
             np.testing.assert_allclose(a, b, atol=1e-12)
     h = 1e-5
     for t in (10.3, 11.0, 11.7):
         _, v, a = r.sample(t)
-        np.testing.assert_allclose((r.sample(t + h)[0] - r.sample(t - h)[0]) / (2 * h), v, atol=1e-5)
-        np.testing.assert_allclose((r.sample(t + h)[1] - r.sample(t - h)[1]) / (2 * h), a, atol=1e-4)
+        ahead, behind = r.sample(t + h), r.sample(t - h)
+        np.testing.assert_allclose((ahead[0] - behind[0]) / (2 * h), v, atol=1e-5)
+        np.testing.assert_allclose((ahead[1] - behind[1]) / (2 * h), a, atol=1e-4)
     kept = Rejoin(base, off, t0=10.0, duration=float("inf"))
     np.testing.assert_allclose(kept.sample(30.0)[0], base.sample(30.0)[0] + off)

@@ -5,11 +5,11 @@ from __future__ import annotations
 import numpy as np
 from hypothesis import given
 from hypothesis import strategies as st
+from strategies import fast, raw_vehicle_states
 
 from skyflock.comms.codec import VEHICLE_DTYPE, encode_vehicle_state
 from skyflock.comms.messages import VehicleState
 from skyflock.comms.validate import REASONS, SampleValidator, ValidationLimits
-from strategies import fast, raw_vehicle_states
 
 
 def fields(s: VehicleState) -> tuple:
@@ -19,7 +19,8 @@ def fields(s: VehicleState) -> tuple:
 
 def vs(i=1, seq=1, stamp=0.0, **kw) -> VehicleState:
     d = dict(vehicle_id=i, seq=seq, stamp=stamp, position=[0.0, 0.0, 5.0], velocity=[0.0] * 3,
-             acceleration=[0.0] * 3, attitude=[0.0] * 3, rates=[0.0] * 3, role=0 if i == 0 else 1, mode=1)
+             acceleration=[0.0] * 3, attitude=[0.0] * 3, rates=[0.0] * 3,
+             role=0 if i == 0 else 1, mode=1)
     d.update(kw)
     return VehicleState(**d)
 
@@ -53,7 +54,7 @@ def test_each_reason() -> None:
 
 
 def test_id_belongs_to_first_writer_until_it_goes_silent() -> None:
-    """Another writer under an owned id is an impostor, until the owner is silent for rebind_after."""
+    """Another writer under an owned id is an impostor until the owner is silent rebind_after."""
     v = SampleValidator(4, own_id=3, limits=ValidationLimits(rebind_after=1.0))
     assert v.check(vs(1, seq=10), now=0.0, writer=100) is None
     assert v.check(vs(1, seq=11), now=0.5, writer=200) == "impostor"
@@ -94,7 +95,7 @@ def test_batch_check_equals_sample_by_sample(batches, steps) -> None:
     many = SampleValidator(5, own_id=2, leaders=frozenset({0, 3}),
                            limits=ValidationLimits(position_bound=1e4))
     now = 0.0
-    for batch, dt in zip(batches, steps):
+    for batch, dt in zip(batches, steps, strict=False):  # 1 to 4 batches, 4 steps
         now += dt
         data = b"".join(encode_vehicle_state(*fields(s)) for s, _ in batch)
         rows = np.frombuffer(data, VEHICLE_DTYPE)
