@@ -26,6 +26,7 @@ SRC = Path(__file__).resolve().parents[1] / "src" / PACKAGE
 # units that share a layer are independent of each other.
 LAYERS: tuple[tuple[str, ...], ...] = (
     ("skyflock", "jit"),  # the package root (its version only) and the Numba shim of every law
+    ("vec3",),  # 3-vectors as tuples, the value type the compiled laws are written over
     ("dynamics",),  # the quadrotor model (paper eq. 1-7)
     ("control", "formation", "trajectories"),  # the laws: L1 and cascade, potentials, paths
     ("comms",),  # messages, QoS profiles, codecs and transports over Cyclone DDS
@@ -120,7 +121,8 @@ def violations(root: Path = SRC) -> set[tuple[str, str]]:
         for dep in imported_modules(path.read_text(encoding="utf-8"), mod,
                                     path.name == "__init__.py", exists):
             a, b = unit(mod), unit(dep)
-            if a != b and layer[b] >= layer[a]:
+            # a unit missing from LAYERS fails test_every_unit_has_a_layer instead
+            if a != b and a in layer and b in layer and layer[b] >= layer[a]:
                 out.add((mod, dep))
     return out
 
