@@ -13,59 +13,34 @@ from __future__ import annotations
 
 import numpy as np
 
-from skyflock.control import (
-    CascadeParams,
-    L1Params,
-    L1RateController,
-    design,
-    position_pd,
-    rate_reference,
-    thrust_and_attitude,
-)
-from skyflock.control.allocation import allocate
-from skyflock.dynamics import (
-    EULER,
-    POS,
-    RATES,
-    VEL,
-    QuadrotorParams,
-    RotorInputs,
-    hover_state,
-    rk4_step,
-    saturate,
-)
+from skyflock.dynamics import POS, hover_state
+from skyflock.scenarios import load
+from skyflock.sim.inner_loop import InnerLoop
+from skyflock.sim.outer_loop import leader_acceleration_of, outer_params
 
 
-def probe(cascade: CascadeParams, uncertainty: float = 1.0,
-          dt: float = 1e-3) -> tuple[float, float]:
-    q = QuadrotorParams()
-    ctrl = L1RateController(design(L1Params(), q.inertia, dt))
-    true_inertia = (q.inertia * (1.0 + uncertainty))[None]
-    s = hover_state(np.array([[0.0, 0.0, 1.0]]))
-    st = ctrl.initial_state(s[:, RATES])
-    target = np.array([[0.3, 0.2, 1.1]])
-    zero = np.zeros((1, 3))
-    applied = None
+def probe(cascade: list[str], uncertainty: float = 1.0) -> tuple[float, float]:
+    """(final position error [m], largest |pitch| after 4 s [rad]) of the step, with the
+    ``control.*`` overrides ``cascade``, through the simulator's own loops."""
+    s = load("paper-fig3", [*cascade, f"uncertainty.inertia={uncertainty}"])
+    x = hover_state(np.array([[0.0, 0.0, 1.0]]))
+    inner, p = InnerLoop(s, x), outer_params(s)
+    target, zero = np.array([0.3, 0.2, 1.1]), np.zeros(3)
     pitch_late = 0.0
-    for k in range(int(8.0 / dt)):
-        if k % 10 == 0:
-            a = position_pd(s[:, POS], s[:, VEL], target, zero, zero, cascade)
-            thrust, eul_d = thrust_and_attitude(a, np.zeros(1), s[:, VEL], s[:, EULER], q, cascade)
-        rr = rate_reference(s[:, EULER], eul_d, cascade)
-        st, tau = ctrl.update(st, s[:, RATES], rr, dt, applied)
-        inputs = RotorInputs.from_forces(saturate(allocate(tau, thrust, q), q), q)
-        applied = inputs.torque
-        s = rk4_step(s, inputs, q, true_inertia, dt)
-        if k * dt > 4.0:
-            pitch_late = max(pitch_late, abs(float(s[0, 7])))
-    return float(np.linalg.norm(s[0, POS] - target[0])), pitch_late
+    sub = round(s.physics.rate / s.control.outer_rate)
+    for k in range(int(8.0 * s.control.outer_rate)):
+        inner.set_acceleration(x, leader_acceleration_of(p, x, (target, zero, zero)))
+        x, _ = inner.run(x, sub)
+        if (k + 1) / s.control.outer_rate > 4.0:
+            pitch_late = max(pitch_late, abs(float(x[0, 7])))
+    return float(np.linalg.norm(x[0, POS] - target)), pitch_late
 
 
 def main() -> None:
     loops = {
-        "proportional (gain 20, 4 rad/s)": CascadeParams(
-            attitude_gain=20.0, max_rate=4.0, max_angular_accel=1e9),
-        "square-root (defaults)": CascadeParams(),
+        "proportional (gain 20, 4 rad/s)": [
+            "control.attitude_gain=20", "control.max_rate=4", "control.max_angular_accel=1e5"],
+        "square-root (defaults)": [],
     }
     print("attitude loop                      final position error [m]  max |pitch| t > 4 s [rad]")
     for name, c in loops.items():

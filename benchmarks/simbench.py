@@ -2,8 +2,8 @@
 
 Physics and the L1 rate loop run at 1 kHz (``physics.rate``, the paper scenarios'
 rate), the position loop and formation law at 100 Hz, in every row. The
-baseline of each row is the project's NumPy reference path
-(``simulate(..., fast=False)``) on the same scenario in the same run.
+baseline of each row is the NumPy oracle of the test suite (``tests/oracle``, the laws as
+whole-swarm NumPy arrays) on the same scenario in the same run.
 """
 
 from __future__ import annotations
@@ -19,6 +19,7 @@ from skyflock.scenarios import load
 from skyflock.sim.engine import simulate
 
 from .common import Row, best_of, check
+from .reference import simulate_reference
 
 SIZES = (10, 100, 1_000, 10_000)
 QUICK_SIZES = (2, 10, 40)
@@ -37,7 +38,8 @@ def swarm(followers: int, duration: float) -> list[str]:
 def _timed(over: list[str], fast: bool, repeats: int) -> tuple[float, float, int]:
     """(best wall time [s], simulated time [s], vehicles) of simulate() on paper-fig3 + over."""
     s = load("paper-fig3", over)
-    wall, res = best_of(lambda: simulate(s, fast=fast), repeats)
+    run = simulate if fast else simulate_reference
+    wall, res = best_of(lambda: run(s), repeats)
     assert res.exit_status == "completed", res.exit_status
     return wall, s.duration, s.vehicles
 
@@ -111,7 +113,7 @@ def _peak_bytes(over: list[str], fast: bool) -> float:
     s = load("paper-fig3", over)
     tracemalloc.start()
     try:
-        simulate(s, fast=fast)
+        (simulate if fast else simulate_reference)(s)
         return float(tracemalloc.get_traced_memory()[1])
     finally:
         tracemalloc.stop()

@@ -89,10 +89,11 @@ def scaled_vector(draw, dim: int, max_norm: float):
 
 
 @st.composite
-def adaptation_runs(draw):
-    """(theta_max, eps, dt*Gamma, theta0, list of y) for a discrete adaptation loop."""
+def adaptation_runs(draw, dims=None):
+    """(theta_max, eps, dt*Gamma, theta0, list of y) for a discrete adaptation loop
+    (``dims``: a strategy for the dimension, default 1 to 4)."""
     theta_max, eps = draw(projection_bounds)
-    dim = draw(st.integers(1, 4))
+    dim = draw(dims if dims is not None else st.integers(1, 4))
     g_dt = draw(st.sampled_from([1e-3, 1.0, 1e3, 1e6]))
     theta0 = draw(scaled_vector(dim, theta_max))
     ys = draw(st.lists(scaled_vector(dim, 1e4), min_size=1, max_size=40))

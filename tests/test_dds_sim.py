@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from skyflock.control.modes import Mode
 from skyflock.metrics.summary import summarize
 from skyflock.scenarios import load
-from skyflock.sim.modes import Mode
 from skyflock.sim.runner import run
 
 pytestmark = pytest.mark.slow
@@ -41,7 +41,8 @@ def test_dds_run_matches_ideal_run_on_a_clean_link() -> None:
 
 
 def test_silent_leader_puts_followers_in_failsafe_and_back() -> None:
-    """Leader silent for 3 s: every follower holds within two timeouts, publishes it, resumes after."""
+    """Leader silent for 3 s: every follower holds within two timeouts, publishes it, resumes
+    after."""
     s = load("paper-fig6", ["duration=12", "faults.leader_silent=[5.0, 8.0]"])
     res = run(s)
     t, fm = res.times, res.modes[:, 1:]
@@ -62,7 +63,8 @@ def test_silent_leader_puts_followers_in_failsafe_and_back() -> None:
 
 def test_land_failsafe_descends() -> None:
     """failsafe.action = land: followers that lose the leader descend at land_speed."""
-    s = load("paper-fig6", ["duration=9", "faults.leader_silent=[4.0, 20.0]", "failsafe.action='land'"])
+    s = load("paper-fig6", ["duration=9", "faults.leader_silent=[4.0, 20.0]",
+                            "failsafe.action='land'"])
     res = run(s)
     t = res.times
     assert np.all(res.modes[t > 4.5, 1:] == Mode.LAND)
@@ -72,7 +74,8 @@ def test_land_failsafe_descends() -> None:
 
 
 def test_custom_qos_profile_from_the_scenario() -> None:
-    """A [qos] profile from the scenario (keep last 5, deadline, liveliness lease, lifespan) is used."""
+    """A [qos] profile from the scenario (keep last 5, deadline, liveliness lease, lifespan) is
+    used."""
     s = load("paper-fig6", ["duration=3", "dds.qos='custom'", "qos.history='keep_last'",
                             "qos.depth=5", "qos.deadline=1.0", "qos.lease=2.0", "qos.lifespan=5.0",
                             "qos.reliability='reliable'", "qos.max_blocking_time=0.05"])

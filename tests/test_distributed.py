@@ -20,9 +20,9 @@ from cyclonedds.topic import Topic
 from skyflock.comms.config import cyclone_xml, new_tag
 from skyflock.comms.dds import close
 from skyflock.comms.messages import VEHICLE_STATE_TOPIC, VehicleState
+from skyflock.control.modes import Mode
 from skyflock.metrics.summary import summarize
 from skyflock.scenarios import load
-from skyflock.sim.modes import Mode
 from skyflock.sim.runner import run
 
 pytestmark = pytest.mark.slow
@@ -63,7 +63,8 @@ class Watcher:
         self.dom = Domain(domain_id, cyclone_xml(tag))
         self.dp = DomainParticipant(domain_id)
         q = Qos(Policy.Reliability.Reliable(0), Policy.History.KeepAll)
-        self.reader = DataReader(self.dp, Topic(self.dp, VEHICLE_STATE_TOPIC, VehicleState, qos=q), qos=q)
+        topic = Topic(self.dp, VEHICLE_STATE_TOPIC, VehicleState, qos=q)
+        self.reader = DataReader(self.dp, topic, qos=q)
         self.log: list[tuple[float, int, int]] = []  # (wall, vehicle, mode)
 
     def poll(self, seconds: float) -> None:
@@ -114,7 +115,8 @@ def test_leader_sigkill_failsafe_and_return(tmp_path: Path) -> None:
         assert t_hold is not None, "followers never published HOLD"
         assert t_hold - t_kill <= 2 * timeout, f"failsafe after {t_hold - t_kill:.3f} s"
         # no follower flew on in formation mode after the failsafe time
-        late = [m for t, v, m in w.log if v > 0 and t > t_kill + 2 * timeout and m == Mode.FORMATION]
+        late = [m for t, v, m in w.log
+                if v > 0 and t > t_kill + 2 * timeout and m == Mode.FORMATION]
         assert not late
         procs[0] = _agent(0, tag, start_at, tmp_path, over)  # a leader returns
         t_back = time.time()
@@ -157,8 +159,9 @@ def test_monitor_shows_every_vehicle(tmp_path: Path) -> None:
     try:
         for k in range(300):
             for vid, x in ((0, 0.0), (1, 3.5), (2, -2.0)):
+                role, mode = (0, 0) if vid == 0 else (1, 2)
                 w.write(VehicleState(vid, k + 1, time.time(), [x, 0.0, 5.0], [0.0] * 3, [0.0] * 3,
-                                     [0.0] * 3, [0.0] * 3, 0 if vid == 0 else 1, 0 if vid == 0 else 2))
+                                     [0.0] * 3, [0.0] * 3, role, mode))
             time.sleep(0.01)
         mon.terminate()
         text, _ = mon.communicate(timeout=20)

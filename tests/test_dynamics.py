@@ -7,7 +7,15 @@ import itertools
 import numpy as np
 import pytest
 from hypothesis import example, given
+from laws import RotorInputs, allocate, derivative, mix, rk4_step
 from numpy.testing import assert_allclose
+from oracle.dynamics import motor_speeds, unmix
+from oracle.rotations import (
+    body_rates_from_euler_rates,
+    body_z_axis,
+    euler_rates,
+    rotation_matrix,
+)
 from strategies import (
     attitudes_and_rates,
     euler_angles,
@@ -16,24 +24,7 @@ from strategies import (
     wrenches,
 )
 
-from skyflock.control.allocation import allocate
-from skyflock.dynamics import (
-    QuadrotorParams,
-    RotorInputs,
-    derivative,
-    hover_state,
-    mix,
-    mixer_matrix,
-    motor_speeds,
-    rk4_step,
-    unmix,
-)
-from skyflock.dynamics.rotations import (
-    body_rates_from_euler_rates,
-    body_z_axis,
-    euler_rates,
-    rotation_matrix,
-)
+from skyflock.dynamics import QuadrotorParams, hover_state, mixer_matrix
 
 P = QuadrotorParams()
 
@@ -371,11 +362,13 @@ def test_single_and_identical_swarm_agree():
 
 
 def test_fast_inner_loop_matches_numpy_reference() -> None:
-    """The compiled inner loop and the NumPy reference agree to 1e-9 over 2,000 steps."""
+    """The compiled inner loop and the NumPy oracle agree to 1e-9 over 2,000 steps."""
+    from oracle.stepper import InnerLoop as ReferenceLoop
+
+    from skyflock.jit import HAVE_NUMBA
     from skyflock.scenarios import load
-    from skyflock.sim.kernel import HAVE_NUMBA
+    from skyflock.sim.inner_loop import InnerLoop
     from skyflock.sim.setup import build_trajectory, initial_state
-    from skyflock.sim.stepper import InnerLoop
 
     assert HAVE_NUMBA
     cases = [[], ["control.rate_controller='baseline'"],
@@ -383,8 +376,7 @@ def test_fast_inner_loop_matches_numpy_reference() -> None:
     for over in cases:
         s = load("paper-fig3", over)
         x0 = initial_state(s, build_trajectory(s.leader))
-        ref, fast = InnerLoop(s, x0, fast=False), InnerLoop(s, x0, fast=True)
-        assert fast.fast and not ref.fast
+        ref, fast = ReferenceLoop(s, x0), InnerLoop(s, x0)
         xa, xb = x0.copy(), x0.copy()
         rng = np.random.default_rng(3)
         for _ in range(200):

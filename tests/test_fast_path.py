@@ -1,4 +1,5 @@
-"""The compiled simulation path (sim/compiled.py and its kernels) against the NumPy reference."""
+"""The compiled simulation (sim/ loops over the laws of the role folders) against the
+independent NumPy oracle (tests/oracle)."""
 
 from __future__ import annotations
 
@@ -9,13 +10,14 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose
+from oracle.engine import simulate as simulate_reference
+from oracle.formation import repulsive_force
 from strategies import fast
 
-from skyflock.formation.potentials import repulsive_force
+from skyflock.jit import HAVE_NUMBA
 from skyflock.metrics.geometry import min_pairwise_distance
 from skyflock.scenarios import load
 from skyflock.sim.engine import simulate
-from skyflock.sim.kernel import HAVE_NUMBA
 from skyflock.sim.neighbours import (
     DENSE_LIMIT,
     Grid,
@@ -66,7 +68,7 @@ def _assert_same_run(a, b) -> None:
 def test_compiled_run_matches_numpy_reference(over: list[str]) -> None:
     """Every recorded state and diagnostic of the compiled run equals the reference's to 1e-9."""
     s = load("paper-fig3", over)
-    a, b = simulate(s, fast=True), simulate(s, fast=False)
+    a, b = simulate(s), simulate_reference(s)
     _assert_same_run(a, b)
     if s.followers > DENSE_LIMIT:  # the grid, not the all-pairs loop, found the repulsion
         assert a.min_separation_run < s.formation.spacing
@@ -78,7 +80,7 @@ def test_compiled_run_matches_numpy_reference(over: list[str]) -> None:
 def test_compiled_run_matches_reference_through_dds() -> None:
     """Through in-process DDS (a view handed in every tick) both paths fly the same run."""
     s = load("paper-fig3", ["transport='dds'", "duration=1", "dds.qos='qos2'"])
-    a, b = simulate(s, fast=True), simulate(s, fast=False)
+    a, b = simulate(s), simulate_reference(s)
     _assert_same_run(a, b)
     assert a.comm["received"] == b.comm["received"] > 0
 
@@ -141,15 +143,15 @@ def test_grid_tables_are_powers_of_two() -> None:
     [], ["formation.plane='3d'", "formation.damping_mode='relative'", "failsafe.action='land'"],
 ], ids=["plane-absolute-hold", "3d-relative-land"])
 def test_compiled_follower_law_and_thrust_equal_reference(over: list[str]) -> None:
-    """follower_acceleration / InnerLoop.set_acceleration (compiled) = their NumPy forms, for
+    """The follower laws and InnerLoop.set_acceleration (compiled) = the NumPy oracle, for
     shared, square per-receiver and one-agent (1, F, 3) peer pictures with unknown entries."""
+    from oracle.stepper import FollowerGuard as ReferenceGuard
+    from oracle.stepper import InnerLoop as ReferenceLoop
+    from oracle.stepper import follower_acceleration_reference
+
     from skyflock.comms.contracts import SwarmView
-    from skyflock.sim.stepper import (
-        FollowerGuard,
-        InnerLoop,
-        follower_acceleration,
-        follower_acceleration_reference,
-    )
+    from skyflock.sim.inner_loop import InnerLoop
+    from skyflock.sim.outer_loop import FollowerGuard, follower_acceleration_of, outer_params
 
     s = load("paper-fig3", ["followers=5", *over])
     rng = np.random.default_rng(11)
@@ -167,14 +169,14 @@ def test_compiled_follower_law_and_thrust_equal_reference(over: list[str]) -> No
         if f == 1:
             peers[0, 2] = np.nan  # the agent's own entry
         view = SwarmView(lead[:, 0:3], lead[:, 3:6], lead[:, 6:9], age, age <= 0.0, peers)
-        guards = [FollowerGuard(f), FollowerGuard(f)]
-        for g in guards:
-            g.update(s, fstate[:, 0:3], age, 0.01)
-        a = follower_acceleration(s, fstate, view, guards[0])
-        b = follower_acceleration_reference(s, fstate, view, guards[1])
+        guard, ref_guard = FollowerGuard(outer_params(s), f), ReferenceGuard(f)
+        guard.update(fstate[:, 0:3], age)
+        ref_guard.update(s, fstate[:, 0:3], age, 0.01)
+        a = follower_acceleration_of(outer_params(s), fstate, view, guard)
+        b = follower_acceleration_reference(s, fstate, view, ref_guard)
         assert_allclose(a, b, rtol=1e-12, atol=1e-12)
         x = np.vstack([fstate, fstate])
-        fast_il, ref_il = InnerLoop(s, x, fast=True), InnerLoop(s, x, fast=False)
+        fast_il, ref_il = InnerLoop(s, x), ReferenceLoop(s, x)
         acc = rng.normal(size=(len(x), 3)) * 4.0
         fast_il.set_acceleration(x, acc)
         ref_il.set_acceleration(x, acc)
@@ -188,18 +190,19 @@ def test_compiled_follower_law_and_thrust_equal_reference(over: list[str]) -> No
        st.lists(st.lists(st.floats(0.0, 0.5) | st.just(math.inf), min_size=3, max_size=3),
                 min_size=1, max_size=12))
 def test_compiled_guard_is_the_numpy_guard(action, ages) -> None:
-    """FollowerGuard.update with the agents' ``prm`` (compiled) = without it (NumPy)."""
-    from skyflock.sim.outer_kernel import outer_params
-    from skyflock.sim.stepper import FollowerGuard
+    """The compiled guard (control.failsafe.guard_update) = the NumPy oracle's."""
+    from oracle.stepper import FollowerGuard as ReferenceGuard
+
+    from skyflock.sim.outer_loop import FollowerGuard, outer_params
 
     s = load("paper-fig6", [f"failsafe.action={action}"])
-    prm, dt = outer_params(s, s.l1.adaptation_rate), 1.0 / s.control.outer_rate
-    a, b = FollowerGuard(3), FollowerGuard(3)
+    dt = 1.0 / s.control.outer_rate
+    a, b = ReferenceGuard(3), FollowerGuard(outer_params(s), 3)
     pos = np.random.default_rng(3).normal(size=(3, 3)) + np.array([0.0, 0.0, 5.0])
     for age in ages:
         pos += 0.01
         ma = a.update(s, pos, np.array(age), dt)
-        mb = b.update(s, pos, np.array(age), dt, prm=prm)
+        mb = b.update(pos, np.array(age))
         assert ma.tolist() == mb.tolist()
         assert_allclose(b.hold_pos, a.hold_pos, atol=1e-12)
     assert math.isclose(a.failsafe_time, b.failsafe_time, abs_tol=1e-12)

@@ -175,7 +175,8 @@ def test_killed_follower_restarts_and_rejoins(tmp_path: Path) -> None:
     ov = ["followers=6", "duration=26"]
     s = load("paper-fig6", ov)
     out = tmp_path / "rs"
-    res = launch(s, "paper-fig6", ov, out, actions=[Action(8.0, 3, "kill"), Action(10.0, 3, "start")])
+    res = launch(s, "paper-fig6", ov, out,
+                 actions=[Action(8.0, 3, "kill"), Action(10.0, 3, "start")])
     rec = load_records(s, out / "agents")
     assert rec.lives[3] == 2
     (second,) = sorted((out / "agents").glob("vehicle-3-from*.json"))
@@ -220,13 +221,13 @@ def test_in_process_delay_and_jitter_are_deterministic() -> None:
     a, b = run(load("paper-fig6", ov)), run(load("paper-fig6", ov))
     np.testing.assert_array_equal(a.states, b.states)
     c = summarize(a)["comms"]
-    assert 0.05 <= c["sample_age_p50"] * 1.012 and c["sample_age_p99"] <= 0.09 * 1.012
+    assert c["sample_age_p50"] * 1.012 >= 0.05 and c["sample_age_p99"] <= 0.09 * 1.012
     assert summarize(a)["converged"] is True
 
 
 def test_delay_beyond_the_failsafe_timeout_keeps_followers_in_hold() -> None:
     """Leader data always older than failsafe.timeout: followers hold, never fly formation."""
-    from skyflock.sim.modes import Mode
+    from skyflock.control.modes import Mode
     from skyflock.sim.runner import run
 
     res = run(load("paper-fig6", ["duration=4", "faults.delay=0.3"]))

@@ -8,21 +8,13 @@ import numpy as np
 import pytest
 from hypothesis import assume, given
 from hypothesis import strategies as st
+from laws import center_force, formation_acceleration, repulsive_force
 from numpy.testing import assert_allclose
+from oracle.formation import DENSE_LIMIT, _repulsion_dense, _repulsion_tree, formation_potential
+from oracle.formation import repulsive_force as reference_repulsion
 from strategies import fast, large_swarms, points, small_swarms
 
-from skyflock.formation.potentials import (
-    DENSE_LIMIT,
-    FormationParams,
-    _repulsion_dense,
-    _repulsion_tree,
-    center_force,
-    formation_acceleration,
-    formation_potential,
-    min_ring_radius,
-    repulsive_force,
-    ring_fits,
-)
+from skyflock.formation.potentials import FormationParams, min_ring_radius, ring_fits
 
 H = 1e-6  # central-difference step [m]
 
@@ -132,8 +124,12 @@ def test_dense_and_tree_paths_agree(swarm):
     assert_allclose(_repulsion_tree(pos, same_copy, spacing, gain), dense_same, rtol=0, atol=1e-12)
     dense_peers = _repulsion_dense(pos, peers, spacing, gain)
     assert_allclose(_repulsion_tree(pos, peers, spacing, gain), dense_peers, rtol=0, atol=1e-12)
-    # the public entry point takes the tree path above DENSE_LIMIT
+    # the reference's entry point takes the tree path above DENSE_LIMIT
     assert len(pos) > DENSE_LIMIT
+    assert_allclose(reference_repulsion(pos, spacing, gain, peers), dense_peers, rtol=0,
+                    atol=1e-12)
+    assert_allclose(reference_repulsion(pos, spacing, gain), dense_same, rtol=0, atol=1e-12)
+    # and the simulator's hash-grid search (same pairs, same forces)
     assert_allclose(repulsive_force(pos, spacing, gain, peers), dense_peers, rtol=0, atol=1e-12)
     assert_allclose(repulsive_force(pos, spacing, gain), dense_same, rtol=0, atol=1e-12)
 
@@ -196,17 +192,19 @@ def _formation_inputs(n=4, seed=9):
 
 
 @pytest.mark.parametrize("mode", ["absolute", "relative"])
-def test_horizontal_plane_has_zero_z(mode):
-    """plane = horizontal: z of u is exactly 0 and x, y do not depend on the z coordinates."""
+def test_horizontal_plane_holds_altitude_by_pd(mode):
+    """plane = horizontal: z of u is the PD altitude hold at the leader's altitude plus the
+    offset, and x, y do not depend on the z coordinates."""
     pos, vel, lp, lv, la = _formation_inputs()
-    prm = FormationParams(plane="horizontal", damping_mode=mode)
+    prm = FormationParams(plane="horizontal", damping_mode=mode, altitude_offset=0.7)
     u = formation_acceleration(pos, vel, lp, lv, la, pos, prm)
-    assert_allclose(u[:, 2], 0.0, atol=0)
+    want_z = 10.0 * (lp[:, 2] + 0.7 - pos[:, 2]) + 10.0 * (lv[:, 2] - vel[:, 2])  # kp = kd = 10
+    assert_allclose(u[:, 2], want_z, rtol=1e-14, atol=1e-14)
     assert np.max(np.abs(u[:, :2])) > 0.1
     pos2 = pos.copy()
     pos2[:, 2] += np.arange(len(pos))  # change altitudes only
     u2 = formation_acceleration(pos2, vel, lp, lv, la, pos2, prm)
-    assert_allclose(u2, u, atol=0)
+    assert_allclose(u2[:, :2], u[:, :2], atol=0)
 
 
 @pytest.mark.parametrize("plane,k", [("horizontal", 2), ("3d", 3)])
@@ -218,8 +216,6 @@ def test_relative_damping_matched_velocity_gives_potential_plus_leader_accel(pla
     want = center_force(pos[:, :k], lp[:, :k], prm.radius, prm.center_gain) + repulsive_force(
         pos[:, :k], prm.spacing, prm.repulsion_gain) + la[:, :k]
     assert_allclose(u[:, :k], want, rtol=1e-14, atol=1e-14)
-    if k == 2:
-        assert_allclose(u[:, 2], 0.0, atol=0)
 
 
 def test_absolute_damping_is_minus_b_v():

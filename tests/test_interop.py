@@ -71,7 +71,8 @@ def _bits(x: float) -> int:
 
 
 def _awkward_samples() -> list[tuple]:
-    """N_SAMPLES VehicleState field tuples (16 doubles: stamp and the five 3-vectors) with values that a lossy path would change."""
+    """N_SAMPLES VehicleState field tuples (16 doubles: stamp and the five 3-vectors) with
+    values that a lossy path would change."""
     pool = [math.pi, -0.0, 1e-300, 5e-324, 2.2250738585072014e-308, 1.7976931348623157e308,
             -1.7976931348623157e308, -2.5e17, -1.0 / 3.0, 0.1, math.inf, -math.inf, math.nan,
             1.0 + 2.0 ** -52, -math.e, 6.02214076e23, 0.0]
@@ -172,7 +173,8 @@ def test_fastdds_reads_skyflock_leader_bit_identically(peer: Path, tmp_path: Pat
         assert (int(f[18]), int(f[19])) == (role, mode)
     # per instance (vehicle id), in the order written
     for vid in {e[0] for e in expected}:
-        assert [int(f[1]) for f in got if int(f[0]) == vid] == [e[1] for e in expected if e[0] == vid]
+        want = [e[1] for e in expected if e[0] == vid]
+        assert [int(f[1]) for f in got if int(f[0]) == vid] == want
 
 
 @pytest.mark.slow
@@ -228,7 +230,10 @@ class _Lines:
 
     def wait_for(self, prefix: str, timeout: float) -> bool:
         with self.cond:
-            return self.cond.wait_for(lambda: any(x.startswith(prefix) for x in self.lines), timeout)
+            def seen() -> bool:
+                return any(x.startswith(prefix) for x in self.lines)
+
+            return self.cond.wait_for(seen, timeout)
 
 
 def _drive_bitexact(exe: str, domain_id: int) -> dict:
@@ -274,7 +279,7 @@ def _drive_formation(exe: str, domain_id: int, out: Path) -> dict:
     env = os.environ.copy()
     seconds = LEAD + FLIGHT + 20.0  # outlives the followers; stopped when they are done
     x, y, z = (str(v) for v in LEADER_AT)
-    peer_log = open(out / "fastdds_peer.err", "w")
+    peer_log = open(out / "fastdds_peer.err", "w")  # noqa: SIM115  (open while the peer runs)
     proc = subprocess.Popen([exe, "pub", str(domain_id), str(seconds), x, y, z],
                             stdout=subprocess.PIPE, stderr=peer_log, text=True)
     lines = _Lines(proc)
@@ -282,7 +287,7 @@ def _drive_formation(exe: str, domain_id: int, out: Path) -> dict:
     agents = {}
     try:
         for k in (1, 2, 3):
-            log = open(out / f"agent-{k}.log", "w")
+            log = open(out / f"agent-{k}.log", "w")  # noqa: SIM115  (open while the agent runs)
             agents[k] = subprocess.Popen(
                 [sys.executable, "-m", "skyflock", "agent", "paper-fig6", "--id", str(k),
                  "--start-at", f"{start_at:.6f}", "--out", str(out),

@@ -9,12 +9,21 @@ import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
+from laws import (
+    RotorInputs,
+    allocate,
+    clip_to_ball,
+    convex_bound,
+    derivative,
+    lyapunov_value,
+    project,
+    true_sigma,
+)
 from numpy.testing import assert_allclose
 from scipy.integrate import quad
 from scipy.linalg import expm
 from strategies import adaptation_runs, fast, projection_bounds, scaled_vector
 
-from skyflock.control.allocation import allocate
 from skyflock.control.analysis import (
     analyse,
     first_order_gap_l1_norm,
@@ -26,11 +35,8 @@ from skyflock.control.l1 import (
     L1Params,
     L1RateController,
     design,
-    lyapunov_value,
-    true_sigma,
 )
-from skyflock.control.projection import clip_to_ball, convex_bound, project
-from skyflock.dynamics import QuadrotorParams, RotorInputs, derivative, hover_state
+from skyflock.dynamics import QuadrotorParams, hover_state
 
 QP = QuadrotorParams()
 INERTIA = QP.inertia
@@ -117,7 +123,7 @@ def test_update_single_step_matches_equations():
 # --- projection ---------------------------------------------------------------------
 
 @fast(60)
-@given(adaptation_runs())
+@given(adaptation_runs(st.just(3)))
 def test_discrete_adaptation_stays_in_ball(run):
     """theta <- clip(theta + dt Gamma Proj(theta, y)) keeps |theta| <= theta_max for any y."""
     theta_max, eps, g_dt, theta, ys = run
@@ -128,7 +134,7 @@ def test_discrete_adaptation_stays_in_ball(run):
 
 
 @fast(120)
-@given(projection_bounds, st.integers(1, 4).flatmap(
+@given(projection_bounds, st.just(3).flatmap(  # the law's estimates are 3-vectors
     lambda n: st.tuples(scaled_vector(n, 1.5), scaled_vector(n, 1.0), scaled_vector(n, 1e3))
 ))
 def test_projection_cross_term_is_nonpositive(bounds, vecs):
@@ -145,7 +151,7 @@ def test_projection_cross_term_is_nonpositive(bounds, vecs):
 
 
 @fast(100)
-@given(projection_bounds, st.integers(1, 4).flatmap(
+@given(projection_bounds, st.just(3).flatmap(
     lambda n: st.tuples(scaled_vector(n, 1.0), scaled_vector(n, 1e3))
 ))
 def test_projection_identity_inside_inner_ball(bounds, vecs):
@@ -159,18 +165,18 @@ def test_projection_identity_inside_inner_ball(bounds, vecs):
 
 def test_projection_removes_outward_component_on_boundary():
     """On |theta| = theta_max (f = 1) an outward y loses its whole radial component."""
-    theta = np.array([[3.0, 4.0], [3.0, 4.0]])  # |theta| = 5
-    y = np.array([[6.0, 8.0], [-4.0, 3.0]])  # radial outward, tangential
+    theta = np.array([[3.0, 4.0, 0.0], [3.0, 4.0, 0.0]])  # |theta| = 5
+    y = np.array([[6.0, 8.0, 0.0], [-4.0, 3.0, 0.0]])  # radial outward, tangential
     got = project(theta, y, 5.0, 0.2)
     assert_allclose(convex_bound(theta, 5.0, 0.2), [1.0, 1.0], rtol=1e-14)
-    assert_allclose(got[0], [0.0, 0.0], atol=1e-12)
+    assert_allclose(got[0], [0.0, 0.0, 0.0], atol=1e-12)
     assert_allclose(got[1], y[1], atol=0)  # y^T grad f = 0: not active
 
 
 def test_clip_to_ball_radial():
     """clip_to_ball scales rows outside the ball onto it and leaves the others untouched."""
-    th = np.array([[6.0, 8.0], [0.3, -0.4]])
-    assert_allclose(clip_to_ball(th, 5.0), [[3.0, 4.0], [0.3, -0.4]], rtol=1e-15)
+    th = np.array([[6.0, 8.0, 0.0], [0.3, -0.4, 0.0]])
+    assert_allclose(clip_to_ball(th, 5.0), [[3.0, 4.0, 0.0], [0.3, -0.4, 0.0]], rtol=1e-15)
 
 
 # --- closed loop on a rate plant with a constant disturbance ---------------------------

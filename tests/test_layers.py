@@ -44,12 +44,6 @@ LAYERS: tuple[tuple[str, ...], ...] = (
 # move that removes it. The test fails on any violation not listed here, and on an entry that
 # no longer occurs (remove it then); the ones that remain are reported as an expected failure.
 KNOWN_VIOLATIONS: frozenset[tuple[str, str]] = frozenset({
-    # comms takes njit from the simulator: import njit from skyflock.jit instead
-    ("skyflock.comms.ages", "skyflock.sim.kernel"),
-    ("skyflock.comms.batch_kernels", "skyflock.sim.kernel"),
-    # the simulator computes its live separation and radius errors with metrics' geometry: the
-    # geometry of a formation belongs below both (formation/), metrics and sim import it there
-    ("skyflock.sim.engine", "skyflock.metrics.geometry"),
     # write_outputs (metrics.json, timeseries.csv, figures) and json_ready sit in sim.runner
     # but use metrics and plots: they belong to a unit above metrics and plots
     ("skyflock.sim.runner", "skyflock.metrics.summary"),

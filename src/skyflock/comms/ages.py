@@ -14,7 +14,7 @@ import math
 
 import numpy as np
 
-from ..sim.kernel import njit
+from ..jit import njit
 
 LO, HI = 1e-6, 1e3  # [s] range of the log bins
 PER_DECADE = 100

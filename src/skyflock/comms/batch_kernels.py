@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 
-from ..sim.kernel import njit
+from ..jit import njit
 from .ages import _bin
 
 # validate_rows codes: 0 accepted, else 1 + index in this order (SampleValidator's precedence:

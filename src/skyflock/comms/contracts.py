@@ -26,7 +26,7 @@ class SwarmSnapshot:
     acceleration: Array  # (N, 3) [m/s^2] commanded acceleration of the position loop
     euler: Array  # (N, 3) [rad] roll, pitch, yaw
     rates: Array  # (N, 3) [rad/s] body
-    mode: NDArray[np.int8]  # (N,) see sim.modes
+    mode: NDArray[np.int8]  # (N,) see control.modes
 
 
 @dataclass(frozen=True)

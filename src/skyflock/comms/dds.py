@@ -32,13 +32,13 @@ from cyclonedds.topic import Topic
 
 from .ages import AgeHistogram
 from .channel import DelayChannel
-from .compat import instance_handle, requested_incompatible_qos, subscription_matched
 from .codec import encode_vehicle_state, take_vehicle_states, write_vehicle_state
+from .compat import instance_handle, requested_incompatible_qos, subscription_matched
 from .config import cyclone_xml, new_tag
-from .dds_errors import TransportError
 from .contracts import SwarmSnapshot, SwarmView
-from .qos import CONFIG_QOS, QosProfile
+from .dds_errors import TransportError
 from .messages import FORMATION_CONFIG_TOPIC, VEHICLE_STATE_TOPIC, FormationConfig, VehicleState
+from .qos import CONFIG_QOS, QosProfile
 from .validate import SampleValidator, ValidationLimits
 
 

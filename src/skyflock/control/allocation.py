@@ -1,47 +1,50 @@
-"""Control allocation: torques and thrust -> rotor forces within motor limits.
+"""Control allocation: torques and thrust -> rotor forces within the motor limits.
 
-Inside the limits this is exactly the inverse of eq. (7). When a request
-cannot be met, priorities are: roll/pitch torque (keeps the vehicle upright;
-scaled down together, so its direction is kept), then collective thrust
-(shifted into the feasible band), then yaw torque (given what headroom is
-left). With f1 = b + dq + y, f3 = b - dq + y, f2 = b + dp - y, f4 = b - dp - y:
-tau_p = 2 l dp, tau_q = 2 l dq, tau_r = 4 c y, u = 4 b.
+Inside the limits this is exactly the inverse of eq. (7). When a request cannot be met,
+priorities are: roll/pitch torque (keeps the vehicle upright; scaled down together, so its
+direction is kept), then collective thrust (shifted into the feasible band), then yaw torque
+(given what headroom is left). With f1 = b + dq + y, f3 = b - dq + y, f2 = b + dp - y,
+f4 = b - dp - y: tau_p = 2 l dp, tau_q = 2 l dq, tau_r = 4 c y, u = 4 b. The result is
+clipped to [motor_force_min, motor_force_max] (the motors' saturation).
 """
 
 from __future__ import annotations
 
-import numpy as np
-from numpy.typing import NDArray
+from ..jit import njit
 
-from ..dynamics.params import QuadrotorParams
-from ..dynamics.quadrotor import unmix
-
-Array = NDArray[np.float64]
+# [N] an exact inverse this far outside the limits is rounding, not a request beyond them:
+# it is clipped, not re-allocated by priorities
+FEASIBLE_TOLERANCE = 1e-9
 
 
-def allocate(torque: Array, thrust: Array, params: QuadrotorParams) -> Array:
-    """Rotor forces (N, 4) [N] realising (torque (N, 3), thrust (N,)) as closely as the limits allow."""
-    lo, hi = params.motor_force_min, params.motor_force_max
-    exact = unmix(torque, thrust, params)
-    feasible = np.all((exact >= lo) & (exact <= hi), axis=1)
-    if np.all(feasible):
-        return exact
-    return np.where(feasible[:, None], exact, _prioritised(torque, thrust, params))
+@njit(cache=True, inline="always")
+def allocate(torque, thrust, m):
+    """Rotor forces (f1, f2, f3, f4) [N] realising torque (Vec3) [N m] and thrust [N] as
+    closely as the limits of ``m`` (a ``QuadrotorModel``) allow."""
+    lo, hi = m.motor_force_min, m.motor_force_max
+    b = 0.25 * thrust  # the exact inverse of eq. (7); the reciprocals are loop-invariant
+    dp = torque[0] * (0.5 / m.arm_length)
+    dq = torque[1] * (0.5 / m.arm_length)
+    y = torque[2] * (0.25 / m.torque_ratio)
+    f = (b + dq + y, b + dp - y, b - dq + y, b - dp - y)
+    tol = FEASIBLE_TOLERANCE
+    if min(f[0], f[1], f[2], f[3]) < lo - tol or max(f[0], f[1], f[2], f[3]) > hi + tol:
+        f = _prioritised(dp, dq, y, thrust, lo, hi)
+    return (min(max(f[0], lo), hi), min(max(f[1], lo), hi), min(max(f[2], lo), hi),
+            min(max(f[3], lo), hi))
 
 
-def _prioritised(torque: Array, thrust: Array, params: QuadrotorParams) -> Array:
-    lo, hi = params.motor_force_min, params.motor_force_max
+@njit(cache=True, inline="always")
+def _prioritised(dp, dq, y_req, thrust, lo, hi):
     span = hi - lo
-    dp = torque[:, 0] / (2.0 * params.arm_length)
-    dq = torque[:, 1] / (2.0 * params.arm_length)
-    need = 2.0 * np.maximum(np.abs(dp), np.abs(dq))
-    s = np.where(need > span, span / np.maximum(need, span), 1.0)
-    dp *= s
-    dq *= s
-    m = np.maximum(np.abs(dp), np.abs(dq))
-    b = np.clip(thrust / 4.0, lo + m, hi - m)
-    y_req = torque[:, 2] / (4.0 * params.torque_ratio)
-    y_hi = np.minimum(hi - b - np.abs(dq), b - np.abs(dp) - lo)
-    y_lo = -np.minimum(b - np.abs(dq) - lo, hi - b - np.abs(dp))
-    y = np.clip(y_req, y_lo, np.maximum(y_hi, y_lo))
-    return np.stack((b + dq + y, b + dp - y, b - dq + y, b - dp - y), axis=1)
+    need = 2.0 * max(abs(dp), abs(dq))
+    if need > span:
+        s = span / max(need, span)
+        dp *= s
+        dq *= s
+    half = max(abs(dp), abs(dq))
+    b = min(max(thrust / 4.0, lo + half), hi - half)
+    y_hi = min(hi - b - abs(dq), b - abs(dp) - lo)
+    y_lo = -min(b - abs(dq) - lo, hi - b - abs(dp))
+    y = min(max(y_req, y_lo), max(y_hi, y_lo))
+    return (b + dq + y, b + dp - y, b - dq + y, b - dp - y)

@@ -27,24 +27,28 @@ from pathlib import Path
 import numpy as np
 from cyclonedds.core import DDSException
 
+from ..comms.channel import DelayChannel
+from ..comms.codec import encode_vehicle_state, take_vehicle_batch, write_vehicle_state
 from ..comms.compat import requested_deadline_missed
 from ..comms.config import load_xml
 from ..comms.contracts import SwarmView
-from ..comms.channel import DelayChannel
-from ..comms.codec import encode_vehicle_state, take_vehicle_batch, write_vehicle_state
 from ..comms.links import LinkTable
 from ..comms.messages import FormationConfig
 from ..comms.qos import PROFILES
 from ..comms.validate import SampleValidator, ValidationLimits
+from ..control.modes import Mode
 from ..dynamics import POS
 from ..formation import FormationParams
 from ..scenarios.model import Scenario
 from ..security import vehicle_security
-from ..sim.kernel import HAVE_NUMBA
-from ..sim.modes import Mode
-from ..sim.outer_kernel import outer_params
+from ..sim.inner_loop import InnerLoop
+from ..sim.outer_loop import (
+    FollowerGuard,
+    follower_acceleration_of,
+    leader_acceleration_of,
+    outer_params,
+)
 from ..sim.setup import build_trajectory, initial_state
-from ..sim.stepper import FollowerGuard, InnerLoop, follower_acceleration, leader_acceleration
 from ..trajectories.paths import Rejoin
 from .endpoint import VehicleEndpoint
 from .failover import LeaderLink, leader_topic
@@ -79,7 +83,7 @@ class Agent:
         from .launch import warm_kernels
 
         warm_kernels(s)  # compile / load every kernel of the tick now, not at the first tick
-        self.guard = FollowerGuard(1)
+        self.guard = FollowerGuard(outer_params(self.s), 1)
         self.mode = Mode.TRACK if self.is_leader else Mode.FORMATION
         lim = ValidationLimits(s.dds.position_bound, s.dds.speed_bound, s.dds.future_tolerance)
         self.validator = SampleValidator(s.vehicles, own_id=vid, limits=lim,
@@ -159,7 +163,7 @@ class Agent:
             self.record_name = f"vehicle-{self.vid}-from{k0}"
         self.recorder = Recorder(s, self.inner, (n_ticks - k0) // rec_every + 1, self.out,
                                  self.record_name)
-        self.prm = outer_params(s, s.l1.adaptation_rate) if HAVE_NUMBA else None
+        self.prm = outer_params(s)
         self._sleep_until(origin + k0 * tick)
         status = "completed"
         # checkpoints spread over the swarm too (each rewrites the records so far)
@@ -315,7 +319,7 @@ class Agent:
             self.mode = Mode.TRACK
         elif self.leading and not lead:
             self.traj = self.base_traj
-            self.guard = FollowerGuard(1)
+            self.guard = FollowerGuard(outer_params(self.s), 1)
             self.mode = Mode.FORMATION
         self.leading = lead
 
@@ -337,11 +341,10 @@ class Agent:
     def _command(self, t: float, view: SwarmView | None, tick: float) -> None:
         if self.leading:
             self.ref = self.traj.sample(t)
-            self.a_des = leader_acceleration(self.s, self.state, self.ref)
+            self.a_des = leader_acceleration_of(self.prm, self.state, self.ref)
         else:
-            self.mode = Mode(int(self.guard.update(self.s, self.state[:, POS], view.leader_age,
-                                                   tick, prm=self.prm)[0]))
-            self.a_des = follower_acceleration(self.s, self.state, view, self.guard, self.prm)
+            self.mode = Mode(int(self.guard.update(self.state[:, POS], view.leader_age)[0]))
+            self.a_des = follower_acceleration_of(self.prm, self.state, view, self.guard)
         self.inner.set_acceleration(self.state, self.a_des)
 
     def _flush(self, status: str, wait: bool = True) -> None:

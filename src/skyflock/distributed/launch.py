@@ -55,22 +55,31 @@ def warm_kernels(s: Scenario) -> None:
     from ..comms.contracts import SwarmView
     from ..comms.links import LinkTable
     from ..comms.validate import SampleValidator
-    from ..sim.kernel import HAVE_NUMBA
-    from ..sim.outer_kernel import outer_params, record_after, record_before
+    from ..sim.inner_loop import InnerLoop, attitude_errors, l1_terms
+    from ..sim.outer_loop import (
+        FollowerGuard,
+        follower_acceleration_of,
+        leader_acceleration_of,
+        outer_params,
+    )
     from ..sim.setup import build_trajectory, initial_state
-    from ..sim.stepper import FollowerGuard, InnerLoop, follower_acceleration
 
     full = initial_state(s, build_trajectory(s.leader))
     st = full[1:2].copy()
     inner = InnerLoop(s, st)
-    guard = FollowerGuard(1)
+    prm = outer_params(s)
+    guard = FollowerGuard(prm, 1)
     view = SwarmView(leader_position=full[None, 0, 0:3], leader_velocity=np.zeros((1, 3)),
                      leader_acceleration=np.zeros((1, 3)), leader_age=np.zeros(1),
                      leader_fresh=np.ones(1, bool), peer_position=full[None, 1:, 0:3])
-    prm = outer_params(s, s.l1.adaptation_rate) if HAVE_NUMBA else None
-    guard.update(s, st[:, 0:3], view.leader_age, 1.0 / s.control.outer_rate, prm=prm)
-    inner.set_acceleration(st, follower_acceleration(s, st, view, guard, prm))
-    inner.run(st.copy(), 1)
+    guard.update(st[:, 0:3], view.leader_age)
+    inner.set_acceleration(st, follower_acceleration_of(prm, st, view, guard))
+    leader_acceleration_of(prm, full[0:1], (full[0, 0:3], full[0, 3:6], full[0, 3:6]))
+    _, info = inner.run(st.copy(), 1)
+    one = np.zeros((1, 1))  # the agents' record terms
+    attitude_errors(st, inner.euler_des, 0, one)
+    l1_terms(inner.params, info.first_x_tilde, info.first_theta_hat, info.first_sigma_hat,
+             info.first_sigma, 0, one, one.copy())
     # the receive path: one encoded sample through the validator and the link table
     p = full[0].tolist()
     rows = np.frombuffer(encode_vehicle_state(0, 1, 0.0, p[0:3], p[3:6], [0.0] * 3, p[6:9],
@@ -80,10 +89,6 @@ def warm_kernels(s: Scenario) -> None:
     table.record(rows["vehicle_id"], rows["seq"], rows["stamp"], 0.0, np.ones(1, bool))
     table.record_and_keep(np.ones(1, bool), rows, 0.0, 0.0, np.zeros((s.vehicles, 9)),
                           np.zeros(s.vehicles))
-    if prm is not None:  # the agents' record terms
-        one, z = np.zeros(1), np.zeros((1, 3))
-        record_before(prm, st, z, np.zeros(0), one)
-        record_after(prm, True, np.eye(3), z, z, z, z, one, one.copy())
 
 
 def agent_command(source: str, overrides: Sequence[str], vid: int, tag: str,

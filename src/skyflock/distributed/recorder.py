@@ -19,13 +19,8 @@ from pathlib import Path
 import numpy as np
 
 from ..comms.links import LinkTable
-from ..control import lyapunov_value
-from ..dynamics import EULER
-from ..dynamics.rotations import wrap_angle
 from ..scenarios.model import Scenario
-from ..sim.kernel import HAVE_NUMBA
-from ..sim.outer_kernel import outer_params, record_after, record_before
-from ..sim.stepper import InnerLoop
+from ..sim.inner_loop import InnerLoop, attitude_errors, l1_terms
 
 
 class TickProfile:
@@ -54,12 +49,6 @@ class Recorder:
     def __init__(self, s: Scenario, inner: InnerLoop, n: int, out: Path, name: str) -> None:
         self.inner, self.out, self.name = inner, out, name
         self.r = 0
-        self._terms = None  # the lockstep engine's compiled record terms and their buffers
-        if HAVE_NUMBA:
-            pmat = inner.design.p if inner.is_l1 else np.zeros((3, 3))
-            self._terms = (outer_params(s, s.l1.adaptation_rate),
-                           np.ascontiguousarray(pmat, dtype=float), np.zeros(1), np.zeros(1),
-                           np.zeros(1), np.zeros(0))
         self.rec = {
             "times": np.zeros(n), "states": np.zeros((n, 12)), "modes": np.zeros(n, np.int8),
             "reference": np.full((n, 3), np.nan), "prediction_error": np.zeros(n),
@@ -68,6 +57,7 @@ class Recorder:
             "leader_id": np.full(n, -1, np.int32),
         }
         self._writer: threading.Thread | None = None  # the checkpoint being written
+        self._terms = (np.zeros((1, 1)), np.zeros((1, 1)), np.zeros((1, 1)))
 
     def record(self, t: float, state: np.ndarray, info, mode: int, wall: float,
                leader_age: float, leader_id: int, reference: np.ndarray | None) -> None:
@@ -83,22 +73,12 @@ class Recorder:
         rec["leader_id"][i] = leader_id
         if reference is not None:
             rec["reference"][i] = reference
-        if self._terms is not None:
-            prm, pmat, pe, lyap, att, no_radius = self._terms
-            record_before(prm, state, inner.euler_des, no_radius, att)
-            record_after(prm, inner.is_l1, pmat, info.first_x_tilde, info.first_theta_hat,
-                         info.first_sigma_hat, info.first_sigma, pe, lyap)
-            rec["prediction_error"][i] = pe[0]
-            rec["attitude_error"][i] = att[0]
-            rec["lyapunov"][i] = lyap[0]
-        else:
-            rec["prediction_error"][i] = float(np.max(np.abs(info.first_x_tilde)))
-            rec["attitude_error"][i] = float(np.linalg.norm(
-                wrap_angle(inner.euler_des - state[:, EULER]), axis=1)[0])
-            if inner.is_l1:
-                rec["lyapunov"][i] = float(lyapunov_value(
-                    inner.design, info.first_x_tilde, info.first_theta_hat, info.first_sigma_hat,
-                    np.zeros((1, 3)), info.first_sigma)[0])
+        att, pe, lyap = self._terms  # the lockstep records' compiled terms, one row
+        attitude_errors(state, inner.euler_des, 0, att)
+        l1_terms(inner.params, info.first_x_tilde, info.first_theta_hat, info.first_sigma_hat,
+                 info.first_sigma, 0, pe, lyap)
+        rec["attitude_error"][i], rec["prediction_error"][i] = att[0, 0], pe[0, 0]
+        rec["lyapunov"][i] = lyap[0, 0]
         self.r += 1
 
     def write(self, stats: dict, table: LinkTable, sources: list[int], leader_links: dict,

@@ -1,22 +1,30 @@
-"""Nonlinear quadrotor model of eq. (1)-(7), vectorised over N vehicles.
+"""Nonlinear quadrotor model of eq. (1)-(7): the law the simulator runs, written once.
 
-State layout, shape (N, 12), world z-up:
+State of one vehicle, 12 numbers, world z-up:
     [0:3]  eta1      position x, y, z            [m]
     [3:6]  eta1_dot  velocity                     [m/s]
-    [6:9]  eta2      Euler angles phi, theta, psi [rad] (ZYX, see rotations.py)
+    [6:9]  eta2      Euler angles phi, theta, psi [rad] (roll, pitch, yaw; ZYX:
+                     J1 = Rz(psi) Ry(theta) Rx(phi) maps body to world, eq. 2)
     [9:12] v2        body rates p, q, r          [rad/s]
+A swarm is an array (N, 12), row 0 the leader.
 
-Inputs are the four rotor forces f_i [N], shape (N, 4), held constant over a
-step (zero-order hold, as a motor command is). One vehicle is N = 1.
+Inputs are the four rotor forces f_i [N], held over a step (zero-order hold, as a motor
+command is); :func:`mix` turns them into the body torques, the collective thrust and the
+rotor-speed sum of eq. (6)-(7). Every function here is a Numba ``njit`` law over one
+vehicle (``skyflock.jit``; small vectors as tuples, ``skyflock.vec3``);
+:func:`swarm_derivative` loops it over a swarm.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
 
+from ..jit import njit
+from ..vec3 import vec
 from .params import QuadrotorParams
 
 Array = NDArray[np.float64]
@@ -26,6 +34,21 @@ VEL = slice(3, 6)
 EULER = slice(6, 9)
 RATES = slice(9, 12)
 STATE_DIM = 12
+
+
+class QuadrotorModel(NamedTuple):
+    """Table 1 as the compiled laws read it; :func:`model` builds it from the parameters."""
+
+    mass: float  # m [kg]
+    gravity: float  # g [m/s^2]
+    drag_translational: float  # k_t [N s/m]
+    drag_rotational: float  # k_r [N m s/rad]
+    rotor_inertia: float  # I_R [kg m^2]
+    thrust_factor: float  # k [N s^2/rad^2], f_i = k Omega_i^2
+    arm_length: float  # l [m]
+    torque_ratio: float  # c = d / k [m], eq. (7)'s yaw row
+    motor_force_min: float  # lower limit of each f_i [N]
+    motor_force_max: float  # upper limit of each f_i [N]
 
 
 def mixer_matrix(params: QuadrotorParams) -> Array:
@@ -41,89 +64,93 @@ def mixer_matrix(params: QuadrotorParams) -> Array:
     )
 
 
-def mix(forces: Array, params: QuadrotorParams) -> tuple[Array, Array]:
-    """Eq. (7): rotor forces (N, 4) -> torques (N, 3) [N m], thrust (N,) [N]."""
-    w = forces @ mixer_matrix(params).T
-    return w[:, :3], w[:, 3]
+def model(p: QuadrotorParams) -> QuadrotorModel:
+    """The record of ``p`` the laws take."""
+    return QuadrotorModel(
+        mass=p.mass, gravity=p.gravity, drag_translational=p.drag_translational,
+        drag_rotational=p.drag_rotational, rotor_inertia=p.rotor_inertia,
+        thrust_factor=p.thrust_factor, arm_length=p.arm_length, torque_ratio=p.torque_ratio,
+        motor_force_min=p.motor_force_min, motor_force_max=p.motor_force_max,
+    )
 
 
-def unmix(torque: Array, thrust: Array, params: QuadrotorParams) -> Array:
-    """Inverse of eq. (7): torques (N, 3) and thrust (N,) -> rotor forces (N, 4)."""
-    w = np.concatenate((torque, thrust[:, None]), axis=1)
-    return w @ np.linalg.inv(mixer_matrix(params)).T
+@njit(cache=True, inline="always")
+def mix(forces, m):
+    """Eq. (6)-(7) of the rotor forces f1..f4 [N] (a 4-tuple): returns the body torque
+    (tau_p, tau_q, tau_r) [N m], the thrust u [N] and Omega = O1 - O2 + O3 - O4 [rad/s]
+    (f_i = k Omega_i^2; a force below zero counts as zero speed)."""
+    f1, f2, f3, f4 = forces
+    k = 1.0 / m.thrust_factor
+    om = (math.sqrt(max(f1, 0.0) * k) - math.sqrt(max(f2, 0.0) * k)
+          + math.sqrt(max(f3, 0.0) * k) - math.sqrt(max(f4, 0.0) * k))
+    torque = (m.arm_length * (f2 - f4), m.arm_length * (f1 - f3),
+              m.torque_ratio * (f1 - f2 + f3 - f4))
+    return torque, f1 + f2 + f3 + f4, om
 
 
-def saturate(forces: Array, params: QuadrotorParams) -> Array:
-    """Per-motor limits [motor_force_min, motor_force_max]."""
-    return np.clip(forces, params.motor_force_min, params.motor_force_max)
+@njit(cache=True, inline="always")
+def derivative(x, thrust, torque, omega_sum, inertia, m, out):
+    """Right-hand side of eq. (1) and (5) with the Euler kinematics, into ``out`` (12,).
 
-
-def motor_speeds(forces: Array, params: QuadrotorParams) -> Array:
-    """Omega_i from f_i = k Omega_i^2 (forces below zero are treated as zero)."""
-    return np.sqrt(np.maximum(forces, 0.0) / params.thrust_factor)
-
-
-@dataclass(frozen=True)
-class RotorInputs:
-    """What the rotors apply during one step, derived once from f_i."""
-
-    torque: Array  # tau (N, 3) [N m], eq. (7)
-    thrust: Array  # u (N,) [N], eq. (4)
-    omega_sum: Array  # Omega = O1 - O2 + O3 - O4 (N,) [rad/s], eq. (6)
-
-    @classmethod
-    def from_forces(cls, forces: Array, params: QuadrotorParams) -> RotorInputs:
-        torque, thrust = mix(forces, params)
-        om = motor_speeds(forces, params)
-        return cls(torque, thrust, om[:, 0] - om[:, 1] + om[:, 2] - om[:, 3])
-
-
-def derivative(state: Array, inputs: RotorInputs, params: QuadrotorParams, inertia: Array) -> Array:
-    """Right-hand side of eq. (1) and (5) with the Euler kinematics.
-
-    ``inertia`` is the true diagonal inertia per vehicle, shape (N, 3): the
-    simulator may make it differ from the model the controller knows.
-    Written component by component: this is the innermost hot path.
+    ``x`` (12,) one state; ``thrust`` u [N]; ``torque`` body torque [N m] (Vec3);
+    ``omega_sum`` Omega of eq. (6) [rad/s]; ``inertia`` the true diagonal inertia
+    [kg m^2] (Vec3; the simulator may make it differ from the model the controller knows).
     """
-    out = np.empty_like(state)
-    vx, vy, vz = state[:, 3], state[:, 4], state[:, 5]
-    phi, theta, psi = state[:, 6], state[:, 7], state[:, 8]
-    p, q, r = state[:, 9], state[:, 10], state[:, 11]
-    cf, sf = np.cos(phi), np.sin(phi)
-    ct, st = np.cos(theta), np.sin(theta)
-    cp, sp = np.cos(psi), np.sin(psi)
-    out[:, 0:3] = state[:, 3:6]
-    # eq. (1): -g e3 + J1 [0 0 u/m] - (k_t/m) eta1_dot, J1 e3 = third column of eq. (2)
-    a = inputs.thrust / params.mass
-    kt = params.drag_translational / params.mass
-    out[:, 3] = (sp * sf + cp * cf * st) * a - kt * vx
-    out[:, 4] = (-cp * sf + sp * cf * st) * a - kt * vy
-    out[:, 5] = cf * ct * a - kt * vz - params.gravity
-    # Euler kinematics eta2_dot = W(eta2) v2
+    vx, vy, vz = x[3], x[4], x[5]  # every input is read before ``out`` is written
+    cf, sf = math.cos(x[6]), math.sin(x[6])
+    ct, st = math.cos(x[7]), math.sin(x[7])
+    cp, sp = math.cos(x[8]), math.sin(x[8])
+    p, q, r = x[9], x[10], x[11]
+    ix, iy, iz = inertia[0], inertia[1], inertia[2]
+    t0, t1, t2 = torque[0], torque[1], torque[2]
+    out[0], out[1], out[2] = vx, vy, vz
+    # eq. (1): -g e3 + J1 [0 0 u/m] - (k_t/m) eta1_dot; J1 e3 is the third column of eq. (2)
+    a = thrust / m.mass
+    k = m.drag_translational / m.mass
+    out[3] = (sp * sf + cp * cf * st) * a - k * vx
+    out[4] = (-cp * sf + sp * cf * st) * a - k * vy
+    out[5] = cf * ct * a - k * vz - m.gravity
+    # Euler kinematics eta2_dot = W(eta2) v2 (|theta| < 90 deg)
     tt = st / ct
-    out[:, 6] = p + sf * tt * q + cf * tt * r
-    out[:, 7] = cf * q - sf * r
-    out[:, 8] = (sf * q + cf * r) / ct
+    out[6] = p + sf * tt * q + cf * tt * r
+    out[7] = cf * q - sf * r
+    out[8] = (sf * q + cf * r) / ct
     # eq. (5): I^-1 (-(v2 x I v2) - I_R (v2 x z_e) Omega - k_r v2 + tau), v2 x z_e = (q, -p, 0)
-    ix, iy, iz = inertia[:, 0], inertia[:, 1], inertia[:, 2]
-    tau = inputs.torque
-    gyro_r = params.rotor_inertia * inputs.omega_sum
-    kr = params.drag_rotational
-    out[:, 9] = (-(iz - iy) * q * r - gyro_r * q - kr * p + tau[:, 0]) / ix
-    out[:, 10] = (-(ix - iz) * r * p + gyro_r * p - kr * q + tau[:, 1]) / iy
-    out[:, 11] = (-(iy - ix) * p * q - kr * r + tau[:, 2]) / iz
-    return out
+    gr = m.rotor_inertia * omega_sum
+    kr = m.drag_rotational
+    out[9] = (-(iz - iy) * q * r - gr * q - kr * p + t0) / ix
+    out[10] = (-(ix - iz) * r * p + gr * p - kr * q + t1) / iy
+    out[11] = (-(iy - ix) * p * q - kr * r + t2) / iz
 
 
-def rk4_step(
-    state: Array, inputs: RotorInputs, params: QuadrotorParams, inertia: Array, dt: float
-) -> Array:
-    """One classical Runge-Kutta 4 step of length dt [s] with held inputs."""
-    k1 = derivative(state, inputs, params, inertia)
-    k2 = derivative(state + 0.5 * dt * k1, inputs, params, inertia)
-    k3 = derivative(state + 0.5 * dt * k2, inputs, params, inertia)
-    k4 = derivative(state + dt * k3, inputs, params, inertia)
-    return state + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+@njit(cache=True, inline="always")
+def rk4_step(x, k1, thrust, torque, omega_sum, inertia, m, dt, work):
+    """One classical Runge-Kutta 4 step of length dt [s] of :func:`derivative`, in place.
+
+    ``k1`` (12,) is the derivative at ``x`` (the caller has it: it also gives sigma(t));
+    ``work`` (4, 12) scratch. Inputs are held over the step.
+    """
+    k2, k3, k4, tmp = work[0], work[1], work[2], work[3]
+    for i in range(12):
+        tmp[i] = x[i] + 0.5 * dt * k1[i]
+    derivative(tmp, thrust, torque, omega_sum, inertia, m, k2)
+    for i in range(12):
+        tmp[i] = x[i] + 0.5 * dt * k2[i]
+    derivative(tmp, thrust, torque, omega_sum, inertia, m, k3)
+    for i in range(12):
+        tmp[i] = x[i] + dt * k3[i]
+    derivative(tmp, thrust, torque, omega_sum, inertia, m, k4)
+    for i in range(12):
+        x[i] = x[i] + (dt / 6.0) * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+
+
+@njit(cache=True)
+def swarm_derivative(state, forces, inertia, m, out):
+    """:func:`derivative` of every row: state (N, 12), rotor forces (N, 4), inertia (N, 3)."""
+    for v in range(state.shape[0]):
+        f = forces[v]
+        torque, thrust, om = mix((f[0], f[1], f[2], f[3]), m)
+        derivative(state[v], thrust, torque, om, vec(inertia[v]), m, out[v])
 
 
 def hover_state(positions: Array, yaw: Array | None = None) -> Array:

@@ -25,11 +25,11 @@ from pathlib import Path
 
 import numpy as np
 
+from ..control.modes import Mode
 from ..distributed.launch import Action, launch
 from ..distributed.records import AgentRecords, load_records, min_separation
 from ..scenarios import load
 from ..scenarios.model import Scenario
-from ..sim.modes import Mode
 from ..sim.runner import json_ready
 
 REFORM_FRACTION = 0.05  # radius error within 5 % of r

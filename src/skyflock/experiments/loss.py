@@ -24,11 +24,11 @@ from pathlib import Path
 
 import numpy as np
 
+from ..control.modes import Mode
 from ..distributed.launch import launch
 from ..distributed.records import load_records, min_separation
 from ..metrics.summary import SEPARATION_FRACTION
 from ..scenarios import load
-from ..sim.modes import Mode
 from .netlab import NetLab, unavailable_reason
 
 COLUMNS = (

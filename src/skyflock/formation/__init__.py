@@ -1,21 +1,25 @@
 """Formation role: potential fields of eq. (26)-(50)."""
 
 from .potentials import (
+    FormationGains,
     FormationParams,
-    center_force,
-    formation_acceleration,
-    formation_potential,
+    center_coefficient,
+    follower_acceleration,
+    formation_gains,
     min_ring_radius,
-    repulsive_force,
+    radius_error,
+    repulsion_coefficient,
     ring_fits,
 )
 
 __all__ = [
+    "FormationGains",
     "FormationParams",
-    "center_force",
-    "formation_acceleration",
-    "formation_potential",
+    "center_coefficient",
+    "follower_acceleration",
+    "formation_gains",
     "min_ring_radius",
-    "repulsive_force",
+    "radius_error",
+    "repulsion_coefficient",
     "ring_fits",
 ]

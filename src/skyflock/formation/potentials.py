@@ -19,24 +19,22 @@ the leader and feeds the leader's acceleration forward,
     u_i = f_c,i + sum_j f_a,ij - b (x_i' - x_L') + x_L'',
 which holds the ring on a moving leader.
 
-Neighbour search for the repulsion is O(N log N): a k-d tree
-(``scipy.spatial.cKDTree.query_pairs``) finds the pairs closer than L; for
-small swarms a dense pairwise computation is cheaper and gives the same sums.
+The laws are ``njit`` functions of one follower (:func:`follower_acceleration`) or one
+distance (:func:`center_coefficient`, :func:`repulsion_coefficient`), gains in one
+:class:`FormationGains` record; the simulator's neighbour search (``sim/neighbours.py``)
+sums the repulsion over the pairs closer than L with :func:`repulsion_coefficient`.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
-import numpy as np
-from numpy.typing import NDArray
-from scipy.spatial import cKDTree
+from ..jit import njit
 
-Array = NDArray[np.float64]
-
-DENSE_LIMIT = 48  # below this many vehicles the dense pairwise sum is faster
 COINCIDENT = 1e-9  # [m] closer than this, two points have no direction: no force
+LARGEST = 1.7976931348623157e308  # the largest float: what an infinite input is clipped to
 
 
 @dataclass(frozen=True)
@@ -53,6 +51,29 @@ class FormationParams:
     altitude_offset: float = 0.0  # follower altitude minus leader altitude [m] (horizontal)
 
 
+class FormationGains(NamedTuple):
+    """:class:`FormationParams` as the compiled laws read them (:func:`formation_gains`)."""
+
+    radius: float  # r [m]
+    spacing: float  # L [m]
+    center_gain: float  # K_c [1/s^2]
+    repulsion_gain: float  # K_a [1/s^2]
+    damping: float  # b [1/s]
+    relative: bool  # damping relative to the leader, with its acceleration fed forward
+    kdim: int  # 2: the horizontal plane (altitude held by the PD loop); 3: 3D
+    altitude_offset: float  # [m], horizontal plane only
+
+
+def formation_gains(p: FormationParams) -> FormationGains:
+    horizontal = p.plane == "horizontal"
+    return FormationGains(
+        radius=p.radius, spacing=p.spacing, center_gain=p.center_gain,
+        repulsion_gain=p.repulsion_gain, damping=p.damping,
+        relative=p.damping_mode == "relative", kdim=2 if horizontal else 3,
+        altitude_offset=p.altitude_offset,
+    )
+
+
 def ring_fits(followers: int, radius: float, spacing: float) -> bool:
     """N followers evenly on a circle of radius r are at least L apart."""
     if followers <= 1:
@@ -67,110 +88,69 @@ def min_ring_radius(followers: int, spacing: float) -> float:
     return spacing / (2.0 * math.sin(math.pi / followers))
 
 
-def center_force(pos: Array, center: Array, radius: float, gain: float) -> Array:
-    """f_c = -K_c (d - r)/d (xi - xi_c), rows of (N, k). Zero where d < 1e-9 m."""
-    diff = pos - center
-    d = np.linalg.norm(diff, axis=1)
-    apart = d > COINCIDENT
-    coef = np.where(apart, -gain * (d - radius) / np.where(apart, d, 1.0), 0.0)
-    return diff * coef[:, None]
+@njit(cache=True, inline="always")
+def center_coefficient(d, radius, gain):
+    """f_c = coef (xi - xi_c) at distance d [m] from the centre: -K_c (d - r) / d (eq. 46);
+    0 closer than COINCIDENT (no direction)."""
+    return -gain * (d - radius) / d if d > COINCIDENT else 0.0
 
 
-def repulsive_force(pos: Array, spacing: float, gain: float, peers: Array | None = None) -> Array:
-    """sum_{j != i} f_a,ij on each vehicle i, shape (N, k).
+@njit(cache=True, inline="always")
+def repulsion_coefficient(d, spacing, gain):
+    """f_a,ij = coef (xi_i - xi_j) at distance d [m]: K_a (L - d) / d for d < L (eq. 50,
+    corrected), else 0; 0 too closer than COINCIDENT and for a distance that is not finite."""
+    if math.isfinite(d) and COINCIDENT < d < spacing:
+        return gain * (spacing - d) / d
+    return 0.0
 
-    ``pos`` are the vehicles' own positions; ``peers`` (same rows, same order)
-    are the positions they are repelled from, as they know them (default: the
-    same array). Row i of ``peers`` is vehicle i itself and is skipped.
-    ``peers`` may also be per receiver, shape (N, N, k): row i is what vehicle
-    i knows of every vehicle (NaN where it knows nothing; skipped); when it
-    is square its diagonal (a vehicle itself) is skipped, otherwise the caller
-    marks the receiver's own entry NaN (an agent that flies one vehicle).
+
+@njit(cache=True, inline="always")
+def finite_or_zero(x):
+    """NaN (nothing known) -> 0, +-inf -> +-the largest float, else x."""
+    if math.isnan(x):
+        return 0.0
+    if math.isinf(x):
+        return LARGEST if x > 0 else -LARGEST
+    return x
+
+
+@njit(cache=True, inline="always")
+def follower_acceleration(x, leader_pos, leader_vel, leader_acc, rep, f, c):
+    """u_i of eq. (27) [m/s^2] (Vec3) for a follower in state ``x`` (12,).
+
+    ``leader_*`` (Vec3) what the follower knows of the leader (NaN velocity or acceleration:
+    unknown, taken as 0); ``rep`` (Vec3) the summed repulsion sum_j f_a,ij; ``f``
+    FormationGains, ``c`` CascadeGains (kp, kd of the altitude hold on the horizontal plane).
     """
-    peers = pos if peers is None else peers
-    if peers.ndim == 3:
-        return _repulsion_per_receiver(pos, peers, spacing, gain)
-    n = pos.shape[0]
-    if n < 2:
-        return np.zeros_like(pos)
-    if n <= DENSE_LIMIT:
-        return _repulsion_dense(pos, peers, spacing, gain)
-    return _repulsion_tree(pos, peers, spacing, gain)
+    e0, e1, e2 = x[0] - leader_pos[0], x[1] - leader_pos[1], x[2] - leader_pos[2]
+    if f.kdim == 2:
+        e2 = 0.0
+    coef = center_coefficient(math.sqrt(e0 * e0 + e1 * e1 + e2 * e2), f.radius, f.center_gain)
+    lv = (finite_or_zero(leader_vel[0]), finite_or_zero(leader_vel[1]),
+          finite_or_zero(leader_vel[2]))
+    u0 = _axis(x, 0, leader_pos, lv, leader_acc, rep, coef, f)
+    u1 = _axis(x, 1, leader_pos, lv, leader_acc, rep, coef, f)
+    if f.kdim == 3:
+        return (u0, u1, _axis(x, 2, leader_pos, lv, leader_acc, rep, coef, f))
+    z_ref = leader_pos[2] + f.altitude_offset  # altitude hold at the leader's plus the offset
+    return (u0, u1, c.kp * (z_ref - x[2]) + c.kd * (lv[2] - x[5]))
 
 
-def _coef(d: Array, spacing: float, gain: float) -> Array:
-    close = (d < spacing) & (d > COINCIDENT)
-    return np.where(close, gain * (spacing - d) / np.where(close, d, 1.0), 0.0)
+@njit(cache=True, inline="always")
+def _axis(x, a, leader_pos, lv, leader_acc, rep, coef, f):
+    """Component ``a`` of eq. (27): centre force, repulsion, damping (and feed-forward)."""
+    u = (x[a] - leader_pos[a]) * coef + rep[a]
+    if f.relative:
+        return u + (-f.damping * (x[3 + a] - lv[a]) + finite_or_zero(leader_acc[a]))
+    return u + -f.damping * x[3 + a]
 
 
-def _repulsion_dense(pos: Array, peers: Array, spacing: float, gain: float) -> Array:
-    diff = pos[:, None, :] - peers[None, :, :]
-    d = np.sqrt(np.einsum("ijk,ijk->ij", diff, diff))
-    np.fill_diagonal(d, np.inf)
-    return np.einsum("ij,ijk->ik", _coef(d, spacing, gain), diff)
-
-
-def _repulsion_per_receiver(pos: Array, peers: Array, spacing: float, gain: float) -> Array:
-    diff = pos[:, None, :] - peers
-    d = np.sqrt(np.einsum("ijk,ijk->ij", diff, diff))
-    d = np.where(np.isfinite(d), d, np.inf)
-    if d.shape[0] == d.shape[1]:
-        np.fill_diagonal(d, np.inf)
-    return np.einsum("ij,ijk->ik", _coef(d, spacing, gain), np.nan_to_num(diff))
-
-
-def _repulsion_tree(pos: Array, peers: Array, spacing: float, gain: float) -> Array:
-    out = np.zeros_like(pos)
-    if peers is pos:
-        pairs = cKDTree(pos).query_pairs(spacing, output_type="ndarray")
-        if len(pairs) == 0:
-            return out
-        i, j = pairs[:, 0], pairs[:, 1]
-        diff = pos[i] - pos[j]
-        push = diff * _coef(np.linalg.norm(diff, axis=1), spacing, gain)[:, None]
-        np.add.at(out, i, push)
-        np.add.at(out, j, -push)
-        return out
-    m = cKDTree(pos).sparse_distance_matrix(cKDTree(peers), spacing, output_type="ndarray")
-    m = m[m["i"] != m["j"]]
-    if len(m) == 0:
-        return out
-    i, j = m["i"], m["j"]
-    diff = pos[i] - peers[j]
-    push = diff * _coef(np.linalg.norm(diff, axis=1), spacing, gain)[:, None]
-    np.add.at(out, i, push)
-    return out
-
-
-def formation_potential(pos: Array, center: Array, prm: FormationParams) -> float:
-    """Total potential sum_i V_c,i + sum_{i<j} V_a,ij (its negative gradient is the force)."""
-    d_c = np.linalg.norm(pos - center, axis=1)
-    v = 0.5 * prm.center_gain * float(np.sum((d_c - prm.radius) ** 2))
-    diff = pos[:, None, :] - pos[None, :, :]
-    d = np.sqrt(np.einsum("ijk,ijk->ij", diff, diff))
-    iu = np.triu_indices(pos.shape[0], 1)
-    dij = d[iu]
-    v += 0.5 * prm.repulsion_gain * float(np.sum(np.where(dij < prm.spacing, (dij - prm.spacing) ** 2, 0.0)))
-    return v
-
-
-def formation_acceleration(
-    pos: Array, vel: Array, leader_pos: Array, leader_vel: Array, leader_acc: Array,
-    peer_pos: Array, prm: FormationParams,
-) -> Array:
-    """u_i of eq. (27) for every follower, on the plane or in 3D, shape (N, 3).
-
-    ``leader_*`` are per follower (N, 3): what each follower knows of the
-    leader; ``peer_pos`` (N, 3) the followers' positions as they know them. In the horizontal plane the z component is returned as zero: the
-    altitude is held by the position loop.
-    """
-    k = 2 if prm.plane == "horizontal" else 3
-    u = np.zeros_like(pos)
-    p, c = pos[:, :k], leader_pos[:, :k]
-    u[:, :k] = center_force(p, c, prm.radius, prm.center_gain)
-    u[:, :k] += repulsive_force(p, prm.spacing, prm.repulsion_gain, peer_pos[..., :k])
-    if prm.damping_mode == "relative":
-        u[:, :k] += -prm.damping * (vel[:, :k] - leader_vel[:, :k]) + leader_acc[:, :k]
-    else:
-        u[:, :k] += -prm.damping * vel[:, :k]
-    return u
+@njit(cache=True, inline="always")
+def radius_error(x, leader, f):
+    """d_ci - r [m] of a follower in state ``x`` from the leader's ``leader`` (both (>= 3,)),
+    in the formation plane."""
+    d2 = 0.0
+    for a in range(f.kdim):
+        e = x[a] - leader[a]
+        d2 += e * e
+    return math.sqrt(d2) - f.radius

@@ -1,7 +1,7 @@
 """The time-series file, ``timeseries.csv``: one row per vehicle per sample.
 
 Columns: t [s], vehicle (0 = leader), role (0 leader, 1 follower), mode
-(sim.modes.Mode), x y z [m], vx vy vz [m/s], roll pitch yaw [rad], p q r
+(control.modes.Mode), x y z [m], vx vy vz [m/s], roll pitch yaw [rad], p q r
 [rad/s], ref_x ref_y ref_z (the leader's reference; repeated on every row of
 the sample), radius_error [m] (d_ci - r; 0 for the leader), prediction_error
 (|xhat - x|_inf [rad/s]), lyapunov_V (eq. 14). Plain CSV with a header: it

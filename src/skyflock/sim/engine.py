@@ -1,18 +1,25 @@
-"""Lockstep whole-swarm simulator.
+"""Lockstep whole-swarm simulator: :func:`simulate` runs a scenario to its end.
 
-One loop over physics steps of dt = 1/physics.rate; every array holds the
-whole swarm (index 0 the leader). Per physics step: attitude loop -> rate
-controller (L1 or baseline) -> allocation -> RK4 of eq. (1)-(7). Every
-``physics.rate / control.outer_rate`` steps: a comm tick through the
-transport, then the leader's PD trajectory tracking and the followers'
-formation law (eq. 27) give desired accelerations, hence thrust and attitude.
+One loop over physics steps of dt = 1/physics.rate; every array holds the whole swarm
+(index 0 the leader). Per physics step: attitude loop -> rate controller (L1 or baseline)
+-> allocation -> RK4 of eq. (1)-(7). Every ``physics.rate / control.outer_rate`` steps: a
+comm tick through the transport, then the leader's PD trajectory tracking and the
+followers' formation law (eq. 27) give desired accelerations, hence thrust and attitude.
+The loop is compiled (``sim/tick_loop.py``) and run in chunks: with the ``ideal``
+transport a chunk is many outer ticks (about ``CHUNK_VEHICLE_STEPS`` vehicle-steps, a few
+tens of ms), so progress and Ctrl-C are seen between chunks; any other transport (DDS) is
+asked for a view at every tick, in Python, and the loop runs one tick per call.
 
-How the double integrator of eq. (26)-(27) drives a quadrotor: the formation
-law's u_i is the follower's desired horizontal acceleration, the same signal
-the PD loop produces for the leader; ``thrust_and_attitude`` turns it into a
-thrust vector, the inner loops realise it with a lag of a few tens of ms. In
-the horizontal plane (paper) the follower's altitude is held by the PD loop
-(kp, kd) at the leader's altitude plus ``formation.altitude_offset``.
+How the double integrator of eq. (26)-(27) drives a quadrotor: the formation law's u_i is
+the follower's desired horizontal acceleration, the same signal the PD loop produces for
+the leader; ``control.cascade.thrust_attitude`` turns it into a thrust vector, the inner
+loops realise it with a lag of a few tens of ms. In the horizontal plane (paper) the
+follower's altitude is held by the PD loop (kp, kd) at the leader's altitude plus
+``formation.altitude_offset``.
+
+Records go into preallocated arrays at ``output.record_rate``, grown (doubled, up to what a
+complete run records) between calls when the next call could fill them, so a long run
+reserves no more than it is about to use.
 """
 
 from __future__ import annotations
@@ -22,143 +29,176 @@ import time
 from collections.abc import Callable
 
 import numpy as np
+from numpy.typing import NDArray
 
 from ..comms.contracts import SwarmSnapshot, Transport
-from ..control import analyse, lyapunov_value
+from ..comms.ideal import IdealTransport
+from ..control import analyse
+from ..control.modes import Mode
 from ..dynamics import EULER, POS, RATES, VEL
-from ..dynamics.rotations import wrap_angle
-from ..metrics.geometry import min_pairwise_distance, radius_errors
 from ..scenarios.model import Scenario
-from .kernel import HAVE_NUMBA
-from .modes import Mode
+from ..trajectories import Trajectory
+from .inner_loop import InnerBuffers, inner_buffers, inner_params
+from .neighbours import Grid, repulsion_per_receiver
+from .outer_loop import outer_params
 from .result import Result, close_transport, comm_summary
 from .setup import build_trajectory, initial_state, step_counts
-from .stepper import FollowerGuard, InnerLoop, follower_acceleration_reference, leader_acceleration
-from .tick_kernel import POSITION_LIMIT
+from .tick_loop import (
+    COMPLETED,
+    DIVERGED,
+    S_REC,
+    S_STEP,
+    T_FAILSAFE,
+    T_LAST_SEP,
+    T_MIN_SEP,
+    T_PE,
+    T_SIGMA,
+    T_SIGMA_RATE,
+    OuterBuffers,
+    Records,
+    TickParams,
+    run_ticks,
+)
 from .transports import make_transport
 
+Array = NDArray[np.float64]
 Progress = Callable[[float], None]
+CHUNK_VEHICLE_STEPS = 200_000  # vehicle-steps per call with the ideal transport
+RESERVE_BYTES = 64 * 2**20  # records reserved at once before growing by doubling
 
 
-class Recorder:
-    """Decimated time series that grow as they fill (a long run reserves no more than it uses)."""
-
-    def __init__(self, expected: int, shapes: dict, dtypes: dict | None = None) -> None:
-        self.n = 0
-        cap = max(1, min(expected, 4096))
-        dtypes = dtypes or {}
-        self.data = {k: np.zeros((cap, *shp), dtype=dtypes.get(k, float)) for k, shp in shapes.items()}
-
-    def append(self, **values) -> None:
-        if self.n == len(next(iter(self.data.values()))):
-            self.data = {k: np.concatenate((a, np.zeros_like(a))) for k, a in self.data.items()}
-        for k, v in values.items():
-            self.data[k][self.n] = v
-        self.n += 1
-
-    def arrays(self) -> dict:
-        return {k: a[: self.n] for k, a in self.data.items()}
-
-
-def simulate(
-    s: Scenario, transport: Transport | None = None, progress: Progress | None = None,
-    fast: bool = True,
-) -> Result:
-    """Run one scenario to its end (or divergence, or Ctrl-C) and return everything recorded.
-
-    ``fast`` (default) runs the compiled loop of ``sim/compiled.py``; ``fast=False`` the
-    readable NumPy reference below. Both give the same numbers (tested to 1e-9).
-    """
-    t_wall = time.perf_counter()
-    if fast and HAVE_NUMBA:
-        from .compiled import simulate_compiled
-
-        traj = build_trajectory(s.leader)
-        return simulate_compiled(s, traj, initial_state(s, traj), transport or make_transport(s),
-                                 progress, t_wall)
-    q = s.vehicle
+def _outer_buffers(s: Scenario) -> OuterBuffers:
     n, nf = s.vehicles, s.followers
-    dt, steps, outer_div, rec_div = step_counts(s)
-    n_rec = steps // rec_div + 1  # samples a complete run records
-
-    traj = build_trajectory(s.leader)
-    state = initial_state(s, traj)
-    inner = InnerLoop(s, state, fast=False)
-    analysis = analyse(s.l1, q, q.inertia, inner.true_inertia[0])
+    grid = Grid(nf)
     modes = np.full(n, Mode.FORMATION, dtype=np.int8)
     modes[0] = Mode.TRACK
-    guard = FollowerGuard(nf)
-    transport = transport or make_transport(s)
+    f3 = np.zeros((nf, 3))
+    totals = np.zeros(6)
+    totals[T_MIN_SEP] = totals[T_LAST_SEP] = math.inf
+    return OuterBuffers(
+        a_des=np.zeros((n, 3)), modes=modes, yaw=np.full(n, math.radians(s.leader.yaw_deg)),
+        lost=np.zeros(nf, dtype=bool), hold=f3.copy(), leader=np.zeros(10), lp=f3.copy(),
+        lv=f3.copy(), la=f3.copy(), age=np.zeros(nf), rep=f3.copy(), fpos=f3.copy(),
+        cells=grid.cells, heads=grid.heads, nxt=grid.nxt,
+        step=np.zeros(3, dtype=np.int64), totals=totals,
+    )
 
-    rec = Recorder(n_rec, {
-        "t": (), "x": (n, 12), "ref": (3,), "mode": (n,), "rad": (nf,), "pe": (n,), "v": (n,),
-        "att": (n,), "sep": (),
-    }, {"mode": np.int8})
 
-    a_des = np.zeros((n, 3))
-    ref_pos = state[0, POS].copy()
-    min_sep = math.inf
-    pe_max = sig_max = sig_rate_max = 0.0
-    exit_status = "completed"
-    k = 0
-    try:
-        while True:
-            t = k * dt
-            if k % outer_div == 0:
-                ref = traj.sample(t)
-                ref_pos = ref[0]
-                snap = SwarmSnapshot(
-                    t, state[:, POS], state[:, VEL], a_des.copy(), state[:, EULER],
-                    state[:, RATES], modes.copy(),
-                )
-                view = transport.exchange(snap)
-                a_des = np.empty((n, 3))
-                a_des[0] = leader_acceleration(s, state[:1], ref)[0]
-                modes[1:] = guard.update(s, state[1:, POS], view.leader_age, 1.0 / s.control.outer_rate)
-                a_des[1:] = follower_acceleration_reference(s, state[1:], view, guard)
-                inner.set_acceleration(state, a_des)
-                if nf > 1:
-                    min_sep = min(min_sep, min_pairwise_distance(state[1:, POS]))
-            # physics up to the next outer tick or record (control only at the very end)
-            last = k == steps
-            nxt = min((k // outer_div + 1) * outer_div, (k // rec_div + 1) * rec_div, steps)
-            after, info = inner.run(state, 1 if last else nxt - k, advance_last=not last)
-            pe_max = max(pe_max, info.pe_max)
-            sig_max = max(sig_max, info.sigma_max)
-            sig_rate_max = max(sig_rate_max, info.sigma_rate_max)
-            if k % rec_div == 0:
-                vv = np.zeros(n)
-                if inner.is_l1:
-                    vv = lyapunov_value(
-                        inner.design, info.first_x_tilde, info.first_theta_hat,
-                        info.first_sigma_hat, np.zeros((n, 3)), info.first_sigma,
-                    )
-                rec.append(
-                    t=t, x=state, ref=ref_pos, mode=modes, rad=radius_errors(state, s.formation),
-                    pe=np.max(np.abs(info.first_x_tilde), axis=1),
-                    att=np.linalg.norm(wrap_angle(inner.euler_des - state[:, EULER]), axis=1),
-                    v=vv, sep=min_pairwise_distance(state[1:, POS]) if nf > 1 else math.inf,
-                )
-                if progress is not None:
-                    progress(t)
-            if last:
-                break
-            state, k = after, nxt
-            if not np.all(np.isfinite(state)) or np.max(np.abs(state[:, POS])) > POSITION_LIMIT:
-                exit_status = f"diverged: state left the finite range by t={k * dt:.3f} s"
-                break
-    except KeyboardInterrupt:
-        exit_status = f"interrupted at t={k * dt:.3f} s"
-    finally:
-        stats = close_transport(transport)
-    comm = comm_summary(stats, guard.failsafe_time)
-    r = rec.arrays()
+def _records(rows: int, n: int, nf: int) -> Records:
+    return Records(
+        t=np.empty(rows), x=np.empty((rows, n, 12)), ref=np.empty((rows, 3)),
+        mode=np.empty((rows, n), dtype=np.int8), rad=np.empty((rows, nf)),
+        pe=np.empty((rows, n)), v=np.empty((rows, n)), att=np.empty((rows, n)),
+        sep=np.empty(rows),
+    )
+
+
+def _reserve(rec: Records, need: int, most: int) -> Records:
+    """Records holding at least ``need`` of at most ``most`` rows, keeping what ``rec`` holds:
+    up to ``RESERVE_BYTES`` at once, then doubling."""
+    cap = len(rec.t)
+    if need <= cap:
+        return rec
+    row = sum(a.itemsize * int(np.prod(a.shape[1:])) for a in rec)
+    rows = min(most, max(need, 2 * cap, RESERVE_BYTES // row))
+    grown = []
+    for old in rec:
+        new = np.empty((rows, *old.shape[1:]), dtype=old.dtype)
+        new[:cap] = old
+        grown.append(new)
+    return Records(*grown)
+
+
+def _references(traj: Trajectory, k0: int, ticks: int, outer_div: int, steps: int,
+                dt: float) -> Array:
+    """(ticks, 9) leader reference p, v, a at the ticks from step k0 (rows past the end: last)."""
+    out = np.empty((ticks, 9))
+    for j in range(ticks):
+        k = min(k0 + j * outer_div, steps)
+        p, v, a = traj.sample(k * dt)
+        out[j, 0:3], out[j, 3:6], out[j, 6:9] = p, v, a
+    return out
+
+
+def _external_view(ib: InnerBuffers, ob: OuterBuffers, transport: Transport, t: float,
+                   p: TickParams) -> None:
+    """Ask a real transport for this tick's view and put it where the loop reads it."""
+    st = ib.state
+    snap = SwarmSnapshot(t, st[:, POS], st[:, VEL], ob.a_des.copy(), st[:, EULER],
+                         st[:, RATES], ob.modes.copy())
+    view = transport.exchange(snap)
+    ob.lp[:], ob.lv[:] = view.leader_position, view.leader_velocity
+    ob.la[:], ob.age[:] = view.leader_acceleration, view.leader_age
+    peers = np.asarray(view.peer_position, dtype=float)
+    if peers.ndim == 2:  # one picture shared by all: row i is follower i itself
+        peers = np.broadcast_to(peers[None], (len(peers), len(peers), 3))
+    ob.fpos[:] = st[1:, POS]
+    fg = p.outer.formation
+    repulsion_per_receiver(ob.fpos, np.ascontiguousarray(peers), fg.spacing,
+                           fg.repulsion_gain, fg.kdim, ob.rep)
+
+
+def _tick_params(s: Scenario, transport: Transport) -> TickParams:
+    _, steps, outer_div, rec_div = step_counts(s)
+    silent = s.faults.leader_silent or (math.inf, math.inf)
+    if isinstance(transport, IdealTransport):
+        silent = transport.leader_silent or (math.inf, math.inf)
+    return TickParams(inner=inner_params(s), outer=outer_params(s), steps=steps,
+                      outer_div=outer_div, rec_div=rec_div, silent_start=float(silent[0]),
+                      silent_end=float(silent[1]))
+
+
+def _result(s: Scenario, ib: InnerBuffers, ob: OuterBuffers, rec: Records, stats: dict,
+            exit_status: str, t_wall: float) -> Result:
+    q = s.vehicle
+    analysis = analyse(s.l1, q, q.inertia, ib.inertia[0])
+    r = int(ob.step[S_REC])
+    tot = ob.totals
     return Result(
-        comm=comm, scenario=s, times=r["t"], states=r["x"], reference=r["ref"],
-        modes=r["mode"], radius_error=r["rad"], prediction_error=r["pe"],
-        lyapunov=r["v"], attitude_error=r["att"], separation=r["sep"],
-        min_separation_run=min_sep if nf > 1 else math.inf,
-        prediction_error_max=pe_max, sigma_max=sig_max, sigma_rate_max=sig_rate_max,
-        exit_status=exit_status, analysis=analysis if inner.is_l1 else None,
+        comm=comm_summary(stats, float(tot[T_FAILSAFE])), scenario=s, times=rec.t[:r],
+        states=rec.x[:r], reference=rec.ref[:r], modes=rec.mode[:r], radius_error=rec.rad[:r],
+        prediction_error=rec.pe[:r], lyapunov=rec.v[:r], attitude_error=rec.att[:r],
+        separation=rec.sep[:r],
+        min_separation_run=float(tot[T_MIN_SEP]) if s.followers > 1 else math.inf,
+        prediction_error_max=float(tot[T_PE]), sigma_max=float(tot[T_SIGMA]),
+        sigma_rate_max=float(tot[T_SIGMA_RATE]), exit_status=exit_status,
+        analysis=analysis if s.control.rate_controller == "l1" else None,
         wall_time=time.perf_counter() - t_wall,
     )
+
+
+def simulate(s: Scenario, transport: Transport | None = None,
+             progress: Progress | None = None) -> Result:
+    """Run one scenario to its end (or divergence, or Ctrl-C) and return everything recorded."""
+    t_wall = time.perf_counter()
+    traj = build_trajectory(s.leader)
+    transport = transport or make_transport(s)
+    p = _tick_params(s, transport)
+    dt, n_rec = p.inner.dt, p.steps // p.rec_div + 1
+    ib, ob = inner_buffers(s, initial_state(s, traj)), _outer_buffers(s)
+    rec = _records(0, s.vehicles, s.followers)
+    ideal = isinstance(transport, IdealTransport)
+    chunk = max(1, CHUNK_VEHICLE_STEPS // (s.vehicles * p.outer_div)) if ideal else 1
+    exit_status = "completed"
+    try:
+        while True:
+            k = int(ob.step[S_STEP])
+            if not ideal:
+                _external_view(ib, ob, transport, k * dt, p)
+            refs = _references(traj, k, chunk, p.outer_div, p.steps, dt)
+            rec = _reserve(rec, min(n_rec, int(ob.step[S_REC]) + chunk * p.outer_div
+                                    // p.rec_div + 2), n_rec)
+            status = run_ticks(p, refs, chunk, not ideal, ib, ob, rec)
+            if progress is not None and ob.step[S_REC] > 0:
+                progress(float(rec.t[ob.step[S_REC] - 1]))
+            if status == COMPLETED:
+                break
+            if status == DIVERGED:
+                t_end = ob.step[S_STEP] * dt
+                exit_status = f"diverged: state left the finite range by t={t_end:.3f} s"
+                break
+    except KeyboardInterrupt:
+        exit_status = f"interrupted at t={ob.step[S_STEP] * dt:.3f} s"
+    finally:
+        stats = close_transport(transport)
+    return _result(s, ib, ob, rec, stats, exit_status, t_wall)

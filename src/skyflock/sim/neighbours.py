@@ -15,8 +15,9 @@ the minimum distance, whose cell side starts at 1.25x the last tick's
 minimum and doubles until the closest pair is inside (exact: when the best
 pair found is closer than h, no pair closer than it can have been missed).
 Below ``DENSE_LIMIT`` points the O(M^2) loops are cheaper and are used
-instead. ``formation/potentials.py`` holds the readable NumPy reference
-(SciPy k-d tree); the tests check both give the same forces.
+instead. The force of a pair is the formation law's
+(``formation.potentials.repulsion_coefficient``); the tests check the sums against an
+independent NumPy reference (SciPy k-d tree).
 """
 
 from __future__ import annotations
@@ -25,10 +26,10 @@ import math
 
 import numpy as np
 
-from .kernel import njit
+from ..formation.potentials import repulsion_coefficient
+from ..jit import njit
 
 DENSE_LIMIT = 32  # up to this many points: all pairs
-COINCIDENT = 1e-9  # [m] as formation.potentials: closer points have no direction, no force
 
 
 def table_size(m: int) -> int:
@@ -63,9 +64,8 @@ def _pair_force(pos, i, j, kdim, spacing, gain, out):
     for a in range(kdim):
         e = pos[i, a] - pos[j, a]
         d2 += e * e
-    d = math.sqrt(d2)
-    if COINCIDENT < d < spacing:
-        coef = gain * (spacing - d) / d
+    coef = repulsion_coefficient(math.sqrt(d2), spacing, gain)
+    if coef != 0.0:
         for a in range(kdim):
             out[i, a] += (pos[i, a] - pos[j, a]) * coef
 
@@ -124,9 +124,8 @@ def repulsion_per_receiver(pos, peers, spacing, gain, kdim, out):
             for a in range(kdim):
                 e = pos[i, a] - peers[i, j, a]
                 d2 += e * e
-            d = math.sqrt(d2)
-            if math.isfinite(d) and COINCIDENT < d < spacing:
-                coef = gain * (spacing - d) / d
+            coef = repulsion_coefficient(math.sqrt(d2), spacing, gain)
+            if coef != 0.0:
                 for a in range(kdim):
                     out[i, a] += (pos[i, a] - peers[i, j, a]) * coef
 

@@ -24,7 +24,7 @@ class Result:
     times: Array  # (R,) [s]
     states: Array  # (R, N, 12) see dynamics.quadrotor for the layout
     reference: Array  # (R, 3) leader reference position [m]
-    modes: NDArray[np.int8]  # (R, N) sim.modes.Mode
+    modes: NDArray[np.int8]  # (R, N) control.modes.Mode
     radius_error: Array  # (R, F) d_ci - r in the formation plane [m] (signed)
     prediction_error: Array  # (R, N) |xhat - x|_inf [rad/s]
     lyapunov: Array  # (R, N) V of eq. (14)

@@ -1,0 +1,286 @@
+"""The physics-rate loop: attitude loop -> rate controller -> allocation -> RK4, N vehicles.
+
+:func:`inner_steps` advances the swarm by n physics steps, vehicle by vehicle, calling the
+laws of the role folders (``control.cascade.rate_reference``, ``control.l1.l1_update`` or
+``baseline_update``, ``control.allocation.allocate``, ``dynamics.quadrotor.mix``,
+``derivative`` and ``rk4_step``); it only iterates, keeps the buffers and the diagnostics
+of the L1 bound (prediction error, true sigma(t) and its rate). :class:`InnerLoop` holds
+the parameters and buffers for a caller that runs a few steps at a time (the agents, the
+tests); the whole-swarm simulation calls :func:`inner_steps` from its compiled tick loop.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..control.allocation import allocate
+from ..control.cascade import (
+    CascadeGains,
+    attitude_error,
+    cascade_gains,
+    rate_reference,
+    thrust_attitude,
+)
+from ..control.l1 import (
+    BaselineGains,
+    BaselineState,
+    L1Design,
+    L1Gains,
+    L1State,
+    L1Vehicle,
+    baseline_gains,
+    baseline_update,
+    design,
+    initial_state,
+    l1_gains,
+    l1_update,
+    lyapunov_value,
+    true_sigma,
+)
+from ..dynamics.quadrotor import EULER, RATES, QuadrotorModel, derivative, mix, model, rk4_step
+from ..jit import njit
+from ..scenarios.model import Scenario
+from ..vec3 import ZERO, Vec3, add, dot, row, store, store_row, sub, vec
+
+Array = NDArray[np.float64]
+
+
+class InnerParams(NamedTuple):
+    """Everything the physics-rate loop reads and never changes."""
+
+    quad: QuadrotorModel  # the vehicle the controller knows (Table 1)
+    cascade: CascadeGains  # attitude loop gains and limits
+    l1: L1Gains  # L1 design (its omega = I_M^-1 also defines sigma(t) for the baseline)
+    baseline: BaselineGains  # the non-adaptive rate loop
+    use_l1: bool  # rate controller: L1 (True) or the baseline
+    disturbance: Vec3  # unmodelled body torque added to the rotors' [N m]
+    dt: float  # physics step [s]
+
+
+class InnerBuffers(NamedTuple):
+    """The swarm's physics-rate state and commands (arrays updated in place)."""
+
+    state: Array  # (N, 12) see dynamics.quadrotor
+    inertia: Array  # (N, 3) true inertia [kg m^2]
+    thrust: Array  # (N,) collective thrust command [N]
+    euler_des: Array  # (N, 3) desired attitude [rad]
+    ctrl: L1State  # the L1 state (unused by the baseline, whose x_tilde stays 0)
+    applied: Array  # (N, 3) torque the rotors produced at the last step [N m]
+    sigma_prev: Array  # (N, 3) true sigma(t) at the last step [rad/s^2]
+    flags: NDArray[np.int64]  # (2,) [a step has run (applied is valid), sigma_prev is valid]
+    first_x_tilde: Array  # (N, 3) prediction error at the first step of a call [rad/s]
+    first_theta: Array  # (N, 3) thetahat before the first step's update
+    first_sigma_hat: Array  # (N, 3) sigmahat before the first step's update
+    first_sigma: Array  # (N, 3) true sigma(t) at the first step
+
+
+def inner_params(s: Scenario) -> InnerParams:
+    q = s.vehicle
+    dt = 1.0 / s.physics.rate
+    return InnerParams(
+        quad=model(q), cascade=cascade_gains(s.control),
+        l1=l1_gains(design(s.l1, q.inertia, dt)),
+        baseline=baseline_gains(s.l1.reference_pole, q.inertia, q.drag_rotational),
+        use_l1=s.control.rate_controller == "l1",
+        disturbance=tuple(float(t) for t in s.uncertainty.torque), dt=dt,  # type: ignore[arg-type]
+    )
+
+
+def inner_buffers(s: Scenario, state: Array) -> InnerBuffers:
+    """Buffers for the swarm ``state`` (N, 12) at hover thrust and its current attitude."""
+    n = state.shape[0]
+    z = np.zeros((n, 3))
+    return InnerBuffers(
+        state=np.array(state, dtype=float), inertia=np.tile(
+            s.vehicle.inertia * (1.0 + s.uncertainty.inertia), (n, 1)),
+        thrust=np.full(n, s.vehicle.hover_thrust), euler_des=np.array(state[:, EULER]),
+        ctrl=initial_state(state[:, RATES]), applied=z.copy(), sigma_prev=z.copy(),
+        flags=np.zeros(2, dtype=np.int64), first_x_tilde=z.copy(), first_theta=z.copy(),
+        first_sigma_hat=z.copy(), first_sigma=z.copy(),
+    )
+
+
+@njit(cache=True, inline="always")
+def _read_l1(x_hat, theta, sigma, u, x_tilde, tau, v):
+    return L1Vehicle(row(x_hat, v), row(theta, v), row(sigma, v), row(u, v), row(x_tilde, v),
+                     row(tau, v))
+
+
+@njit(cache=True, inline="always")
+def _write_l1(x_hat, theta, sigma, u, x_tilde, tau, v, s):
+    store_row(x_hat, v, s.x_hat)
+    store_row(theta, v, s.theta_hat)
+    store_row(sigma, v, s.sigma_hat)
+    store_row(u, v, s.u)
+    store_row(x_tilde, v, s.x_tilde)
+    store_row(tau, v, s.tau)
+
+
+@njit(cache=True, inline="always")
+def _sigma_terms(g, k1, applied, sigma_prev, v, first, has_prev, first_sigma):
+    """True sigma(t) at this step: (|sigma|, |d sigma/dt| or -1 without a previous one)."""
+    sigma = true_sigma(g, (k1[9], k1[10], k1[11]), applied)
+    d = sub(sigma, row(sigma_prev, v))
+    rate = math.sqrt(dot(d, d)) / g.dt if has_prev else -1.0
+    store_row(sigma_prev, v, sigma)
+    if first:
+        store_row(first_sigma, v, sigma)
+    return math.sqrt(dot(sigma, sigma)), rate
+
+
+# The hot loop takes its arrays one by one (14 of them), not in their InnerBuffers record: an
+# array read out of a tuple inside a loop is reference-counted at every use, which measured
+# ten times slower than the whole loop without it.
+@njit(cache=True)
+def _steps(p, n_steps, advance_last, state, inertia, thrust, euler_des, applied, sigma_prev,
+           flags, x_hat, theta, sigma, u, x_tilde, tau_prev, diag):
+    first_xt, first_th, first_sh, first_sg = diag[0], diag[1], diag[2], diag[3]
+    k1, work = np.empty(12), np.empty((4, 12))  # scratch of the laws, aliasing no input
+    pe_max = sig_max = sig_rate_max = 0.0
+    for step in range(n_steps):
+        first, has_applied = step == 0, flags[0] != 0
+        for v in range(state.shape[0]):
+            x = state[v]
+            rates, rr = row(state, v, 9), rate_reference(x, row(euler_des, v), p.cascade)
+            if p.use_l1:
+                s = _read_l1(x_hat, theta, sigma, u, x_tilde, tau_prev, v)
+                if first:
+                    store_row(first_th, v, s.theta_hat)
+                    store_row(first_sh, v, s.sigma_hat)
+                s, tau = l1_update(p.l1, s, rates, rr, row(applied, v), has_applied)
+                _write_l1(x_hat, theta, sigma, u, x_tilde, tau_prev, v, s)
+                pe_max = max(pe_max, abs(s.x_tilde[0]), abs(s.x_tilde[1]), abs(s.x_tilde[2]))
+                if first:
+                    store_row(first_xt, v, s.x_tilde)
+            else:
+                tau = baseline_update(p.baseline, rates, rr)
+                if first:
+                    store_row(first_xt, v, ZERO)
+                    store_row(first_th, v, ZERO)
+                    store_row(first_sh, v, ZERO)
+            applied_v, thr, om = mix(allocate(tau, thrust[v], p.quad), p.quad)
+            store_row(applied, v, applied_v)
+            torque, iv = add(applied_v, p.disturbance), row(inertia, v)
+            derivative(x, thr, torque, om, iv, p.quad, k1)
+            sn, dn = _sigma_terms(p.l1, k1, applied_v, sigma_prev, v, first,
+                                  flags[1] != 0 or not first, first_sg)
+            sig_max, sig_rate_max = max(sig_max, sn), max(sig_rate_max, dn)
+            if advance_last or step < n_steps - 1:
+                rk4_step(x, k1, thr, torque, om, iv, p.quad, p.dt, work)
+        flags[0] = 1
+        flags[1] = 1
+    return pe_max, sig_max, sig_rate_max
+
+
+@njit(cache=True)
+def inner_steps(p, b, n_steps, advance_last):
+    """Advance the swarm by ``n_steps`` physics steps (the last one only controlled, not
+    integrated, unless ``advance_last``); returns the largest |x~|_inf [rad/s], |sigma|
+    [rad/s^2] and |d sigma/dt| [rad/s^3] of the steps."""
+    c = b.ctrl
+    diag = (b.first_x_tilde, b.first_theta, b.first_sigma_hat, b.first_sigma)
+    return _steps(p, n_steps, advance_last, b.state, b.inertia, b.thrust, b.euler_des,
+                  b.applied, b.sigma_prev, b.flags, c.x_hat, c.theta_hat, c.sigma_hat, c.u,
+                  c.x_tilde, c.tau, diag)
+
+
+@njit(cache=True)
+def set_acceleration(p, state, a_des, yaw, thrust, euler_des):
+    """The outer loop's command for each row: thrust and desired attitude from a_des (N, 3)."""
+    for v in range(state.shape[0]):
+        thrust[v], e = thrust_attitude(vec(a_des[v]), yaw[v], state[v], p.quad, p.cascade)
+        store(euler_des[v], e)
+
+
+@njit(cache=True)
+def l1_terms(p, first_xt, first_th, first_sh, first_sg, n, pe, lyap):
+    """Row n of the records ``pe`` (|x~|_inf) and ``lyap`` (V of eq. 14 with theta = 0 and
+    the true sigma) from a call's first-step diagnostics (N, 3)."""
+    for v in range(first_xt.shape[0]):
+        xt = row(first_xt, v)
+        pe[n, v] = max(abs(xt[0]), abs(xt[1]), abs(xt[2]))
+        lyap[n, v] = 0.0
+        if p.use_l1:
+            lyap[n, v] = lyapunov_value(p.l1, xt, row(first_th, v), row(first_sh, v), ZERO,
+                                        row(first_sg, v))
+
+
+@njit(cache=True)
+def attitude_errors(state, euler_des, n, att):
+    """Row n of the record ``att``: each vehicle's attitude tracking error [rad]."""
+    for v in range(state.shape[0]):
+        att[n, v] = attitude_error(state[v], euler_des[v])
+
+
+class StepInfo(NamedTuple):
+    """Diagnostics of a run of physics steps (``first_*``: its first step)."""
+
+    first_x_tilde: Array  # (N, 3) prediction error at the first step [rad/s]
+    first_theta_hat: Array  # (N, 3) estimates before the first step's update
+    first_sigma_hat: Array  # (N, 3)
+    first_sigma: Array  # (N, 3) true sigma(t) at the first step
+    pe_max: float  # largest |x~|_inf over the run [rad/s]
+    sigma_max: float  # largest |sigma| [rad/s^2]
+    sigma_rate_max: float  # largest |d sigma/dt| [rad/s^3]
+
+
+class InnerLoop:
+    """:func:`inner_steps` with its parameters and buffers, for N vehicles (an agent: 1)."""
+
+    def __init__(self, s: Scenario, state: Array) -> None:
+        self.s = s
+        self.dt = 1.0 / s.physics.rate
+        self.params = inner_params(s)
+        self._design = design(s.l1, s.vehicle.inertia, self.dt)
+        self.buffers = inner_buffers(s, state)
+        self.yaw = np.full(state.shape[0], math.radians(s.leader.yaw_deg))
+
+    @property
+    def is_l1(self) -> bool:
+        return self.params.use_l1
+
+    @property
+    def design(self) -> L1Design:
+        """The L1 design (matrices) the gains come from."""
+        return self._design
+
+    @property
+    def true_inertia(self) -> Array:
+        return self.buffers.inertia
+
+    @property
+    def euler_des(self) -> Array:
+        return self.buffers.euler_des
+
+    @property
+    def thrust(self) -> Array:
+        return self.buffers.thrust
+
+    @property
+    def cstate(self) -> L1State | BaselineState:
+        """The rate controller's state (a copy)."""
+        c = self.buffers.ctrl
+        if self.is_l1:
+            return L1State(*(a.copy() for a in c))
+        return BaselineState(np.zeros_like(c.x_tilde))
+
+    def set_acceleration(self, state: Array, a_des: Array) -> None:
+        """New outer-loop command: thrust and desired attitude for a desired acceleration."""
+        b = self.buffers
+        set_acceleration(self.params, np.ascontiguousarray(state, dtype=float),
+                         np.ascontiguousarray(a_des, dtype=float), self.yaw, b.thrust,
+                         b.euler_des)
+
+    def run(self, state: Array, n: int, advance_last: bool = True) -> tuple[Array, StepInfo]:
+        """Advance ``n`` physics steps from ``state`` (the last one only controlled if not
+        ``advance_last``); returns the new state and the steps' diagnostics."""
+        b = self.buffers
+        b.state[:] = state
+        pe, smax, srate = inner_steps(self.params, b, n, advance_last)
+        info = StepInfo(b.first_x_tilde.copy(), b.first_theta.copy(), b.first_sigma_hat.copy(),
+                        b.first_sigma.copy(), pe, smax, srate)
+        return b.state.copy(), info
