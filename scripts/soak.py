@@ -26,8 +26,8 @@ from pathlib import Path
 import numpy as np
 
 from skyflock.distributed.launch import launch
+from skyflock.outputs import json_ready, write_outputs
 from skyflock.scenarios import load
-from skyflock.sim.runner import json_ready, write_outputs
 
 TICK = os.sysconf("SC_CLK_TCK")
 PAGE = os.sysconf("SC_PAGE_SIZE")

@@ -34,6 +34,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("scenarios",),  # a run as data, checked on loading: it names laws, QoS and security
     ("sim",),  # run(scenario) -> Result: the whole swarm stepped at once
     ("metrics", "plots"),  # what a Result says: numbers, time series, figures
+    ("outputs",),  # a Result on disk: metrics.json, timeseries.csv and the figures
     ("distributed",),  # one process per vehicle over DDS, launched and recorded
     ("experiments",),  # sweeps and failover trials over distributed launches
     ("cli",),  # the skyflock command
@@ -43,16 +44,8 @@ LAYERS: tuple[tuple[str, ...], ...] = (
 # Imports that break the order today, as (importing module, imported module), each with the
 # move that removes it. The test fails on any violation not listed here, and on an entry that
 # no longer occurs (remove it then); the ones that remain are reported as an expected failure.
-KNOWN_VIOLATIONS: frozenset[tuple[str, str]] = frozenset({
-    # write_outputs (metrics.json, timeseries.csv, figures) and json_ready sit in sim.runner
-    # but use metrics and plots: they belong to a unit above metrics and plots
-    ("skyflock.sim.runner", "skyflock.metrics.summary"),
-    ("skyflock.sim.runner", "skyflock.metrics.timeseries"),
-    ("skyflock.sim.runner", "skyflock.plots.figures"),
-    # launch() names experiments.netlab.NetLab for its lab= argument: a Protocol in
-    # distributed (hosts with netns and interface, peers(k)) that NetLab satisfies removes it
-    ("skyflock.distributed.launch", "skyflock.experiments.netlab"),
-})
+# None is left: an import against the order is fixed where it is made, not listed here.
+KNOWN_VIOLATIONS: frozenset[tuple[str, str]] = frozenset()
 
 
 def module_name(path: Path, root: Path = SRC) -> str:

@@ -111,8 +111,9 @@ def _scenarios() -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
+    from .outputs import write_outputs
     from .scenarios import ScenarioError, load
-    from .sim.runner import run, write_outputs
+    from .sim.runner import run
     from .sim.setup import SetupError
 
     overrides = list(args.overrides)
@@ -173,9 +174,9 @@ def _agent(args: argparse.Namespace) -> int:
 
 def _launch(args: argparse.Namespace) -> int:
     from .distributed.launch import launch
+    from .outputs import write_outputs
     from .scenarios import ScenarioError, load
     from .security import SecurityError, check_swarm
-    from .sim.runner import write_outputs
 
     try:
         scenario = load(args.scenario, args.overrides)

@@ -19,13 +19,13 @@ import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Protocol
 
 import numpy as np
 
 from ..comms.ages import AgeHistogram
 from ..comms.config import new_tag
 from ..control import analyse
-from ..experiments.netlab import NetLab
 from ..metrics.geometry import radius_errors
 from ..scenarios.model import Scenario
 from ..sim.result import Result
@@ -35,6 +35,30 @@ READY_WAIT = 120.0  # [s] at most this long for every agent to be ready (imports
 START_MARGIN = 1.0  # [s] from the last agent ready to the common start: discovery
 START_FILE = "start.json"  # where the launcher writes the common start for the agents
 GRACE = 15.0  # [s] agents get this long to finish after their duration or a SIGTERM
+
+
+class LabHost(Protocol):
+    """One host of a lab that an agent runs on (``experiments.netlab.Host``).
+
+    Declared here, with :class:`Lab`, so that launching needs nothing from experiments above.
+    """
+
+    @property
+    def netns(self) -> str: ...  # the host's network namespace
+
+    @property
+    def interface(self) -> str: ...  # its network interface, inside that namespace
+
+    def prefix(self) -> list[str]: ...  # the command prefix that runs a program on the host
+
+
+class Lab(Protocol):
+    """Private hosts for the vehicles, one each (``experiments.netlab.NetLab``)."""
+
+    @property
+    def hosts(self) -> Sequence[LabHost]: ...  # host k runs vehicle k
+
+    def peers(self, k: int) -> Sequence[str]: ...  # host k's DDS unicast discovery peers
 
 
 @dataclass(frozen=True)
@@ -108,7 +132,7 @@ def agent_command(source: str, overrides: Sequence[str], vid: int, tag: str,
 
 
 def launch(s: Scenario, source: str, overrides: Sequence[str], out: Path,
-           interface: str = "lo", lab: NetLab | None = None,
+           interface: str = "lo", lab: Lab | None = None,
            actions: Sequence[Action] = (),
            watch: Callable[[Mapping[int, subprocess.Popen]], None] | None = None) -> Result:
     """Run the swarm as separate processes and return the merged result.
@@ -177,7 +201,7 @@ def launch(s: Scenario, source: str, overrides: Sequence[str], out: Path,
         (out / "launch.json").write_text(json.dumps(
             {"tag": tag, "domain_id": s.dds.domain_id, "start_at": start_at,
              "vehicles": s.vehicles, "interface": interface,
-             "netns": [h.netns for h in lab.hosts] if lab else None}))
+             "netns": [h.netns for h in lab.hosts] if lab is not None else None}))
         deadline = start_at + s.duration + GRACE
         while pending or any(p.poll() is None for p in procs.values()):
             now = time.time()
@@ -250,10 +274,14 @@ def merge(s: Scenario, agents_dir: Path, wall: float) -> Result:
 
 
 def _merge_stats(s: Scenario, stats: dict) -> dict:
-    links, rejected, events = {}, {}, {}
+    links: dict[str, dict] = {}
+    rejected: dict[str, int] = {}  # reason -> samples, over every agent
+    events: dict[str, int] = {}  # DDS status event -> count, over every agent
     ages = AgeHistogram()
     sent = received = lost = late = timeouts = 0
-    cpu, main_cpu, profile = {}, {}, {}
+    cpu: dict[str, float | None] = {}
+    main_cpu: dict[str, float | None] = {}
+    profile: dict[str, dict] = {}
     dds_missed = 0
     fs = 0.0
     for vid, st in stats.items():
@@ -283,6 +311,7 @@ def _merge_stats(s: Scenario, stats: dict) -> dict:
         "sample_age_p50": ages.percentile(50), "sample_age_p99": ages.percentile(99),
         "deadline_misses": sum(ls.get("deadline_misses", 0) for ls in links.values()),
         "dds_deadline_missed": dds_missed,
-        "rejected": rejected, "dds_events": events, "late_ticks": late, "write_timeouts": timeouts, "cpu_time": cpu,
-        "main_thread_cpu_time": main_cpu, "tick_profile": profile, "failsafe_time": fs, "links": links,
+        "rejected": rejected, "dds_events": events, "late_ticks": late,
+        "write_timeouts": timeouts, "cpu_time": cpu, "main_thread_cpu_time": main_cpu,
+        "tick_profile": profile, "failsafe_time": fs, "links": links,
     }

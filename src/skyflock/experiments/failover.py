@@ -28,9 +28,9 @@ import numpy as np
 from ..control.modes import Mode
 from ..distributed.launch import Action, launch
 from ..distributed.records import AgentRecords, load_records, min_separation
+from ..outputs import json_ready
 from ..scenarios import load
 from ..scenarios.model import Scenario
-from ..sim.runner import json_ready
 
 REFORM_FRACTION = 0.05  # radius error within 5 % of r
 

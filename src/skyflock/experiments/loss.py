@@ -95,7 +95,7 @@ def run_one(sw: Sweep, qos: str, loss: float, seed: int, injector: str, out: Pat
             counters = lab.counters()
     else:
         res = launch(s, sw.source, overrides, out)
-    from ..sim.runner import write_outputs
+    from ..outputs import write_outputs
 
     m = write_outputs(res, out, plots=False)
     return row(s, m, load_records(s, out / "agents"), qos, loss, seed, injector, counters)

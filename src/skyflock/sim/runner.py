@@ -3,9 +3,6 @@
 from __future__ import annotations
 
 import dataclasses
-import json
-import math
-from pathlib import Path
 
 from ..scenarios.model import Scenario
 from .engine import Progress, simulate
@@ -32,32 +29,3 @@ def run(s: Scenario, progress: Progress | None = None) -> Result:
         if not res.exit_status.startswith("interrupted"):
             res.comparisons[name] = simulate(other, progress=progress)
     return res
-
-
-def write_outputs(res: Result, out: Path, plots: bool = True) -> dict:
-    """metrics.json, timeseries.csv and (unless ``plots`` is False) the figures."""
-    from ..metrics.summary import summarize
-    from ..metrics.timeseries import write_csv
-
-    out.mkdir(parents=True, exist_ok=True)
-    metrics = summarize(res)
-    (out / "metrics.json").write_text(json.dumps(json_ready(metrics), indent=2) + "\n")
-    write_csv(res, out / "timeseries.csv")
-    if plots:
-        from ..plots.figures import write_all
-
-        write_all(res, out)
-    return metrics
-
-
-def json_ready(v):
-    """JSON has no inf/nan: write them as null."""
-    if isinstance(v, dict):
-        return {k: json_ready(x) for k, x in v.items()}
-    if isinstance(v, (list, tuple)):
-        return [json_ready(x) for x in v]
-    if isinstance(v, float) and not math.isfinite(v):
-        return None
-    if hasattr(v, "item"):
-        return json_ready(v.item())
-    return v
