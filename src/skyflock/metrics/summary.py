@@ -5,6 +5,7 @@ Definitions (F followers, r = formation.radius, L = formation.spacing):
 * formation_radius_error_rms: RMS of d_ci - r over all followers and samples [m]
 * min_follower_separation: smallest follower-follower distance at any outer-loop tick [m]
 * leader_tracking_error_rms: RMS of |p_leader - p_ref| over the samples [m]
+* leader_tracking_error_max: the largest |p_leader - p_ref| of the samples [m]
 * attitude_tracking_error_rms: RMS over vehicles and samples of |eta2_des - eta2| [rad]
 * settling_time: first time after which every |d_ci - r| stays <= 5 % of r [s] (null: never)
 * lyapunov_V_initial / _final: max over vehicles of V (eq. 14) at the first / last sample,
@@ -54,9 +55,10 @@ def summarize(res: Result) -> dict[str, Any]:
         rms = float(np.sqrt(np.mean(err**2))) if err.size else 0.0
         track = res.states[:, 0, POS] - res.reference
         track_rms = float(np.sqrt(np.mean(np.sum(track**2, axis=1))))
+        track_max = float(np.sqrt(np.max(np.sum(track**2, axis=1))))
         att_rms = float(np.sqrt(np.mean(res.attitude_error**2)))
     else:
-        final = rms = track_rms = att_rms = math.nan
+        final = rms = track_rms = track_max = att_rms = math.nan
     sep_sampled = float(np.min(res.separation)) if len(res.separation) else math.inf
     sep = min(res.min_separation_run, sep_sampled)
     settle = settling_time(res.times, err, r)
@@ -73,6 +75,7 @@ def summarize(res: Result) -> dict[str, Any]:
         "formation_radius_error_rms": rms,
         "min_follower_separation": _finite(sep),
         "leader_tracking_error_rms": track_rms,
+        "leader_tracking_error_max": track_max,
         "settling_time": settle,
         "attitude_tracking_error_rms": att_rms,
         "rate_controller": s.control.rate_controller,
@@ -111,6 +114,7 @@ def summarize(res: Result) -> dict[str, Any]:
         for name, other in res.comparisons.items():
             m = summarize(other)
             keys = ("converged", "exit_status", "leader_tracking_error_rms",
+                    "leader_tracking_error_max",
                     "attitude_tracking_error_rms",
                     "formation_radius_error_final", "formation_radius_error_rms",
                     "min_follower_separation", "settling_time", "rate_controller")

@@ -15,6 +15,7 @@ from typing import Any
 from ..comms.qos import QosProfile
 from ..control.cascade import CascadeParams
 from ..control.l1 import L1Params
+from ..control.pid import PidParams
 from ..dynamics.params import QuadrotorParams
 from ..formation.potentials import FormationParams
 
@@ -26,7 +27,7 @@ class PhysicsParams:
 
 @dataclass(frozen=True)
 class ControlParams(CascadeParams):
-    rate_controller: str = "l1"  # "l1" (paper) or "baseline" (non-adaptive)
+    rate_controller: str = "l1"  # "l1" (paper), "baseline" (non-adaptive) or "pid" (PX4 form)
     outer_rate: float = 100.0  # position loop / formation law rate [Hz]
 
 
@@ -117,11 +118,12 @@ class Scenario:
     duration: float = 30.0  # [s]
     seed: int = 0
     transport: str = "ideal"  # ideal (direct, paper Fig. 3) | dds (Cyclone DDS)
-    compare: tuple[str, ...] = ()  # extra runs for comparison: "baseline", "nominal"
+    compare: tuple[str, ...] = ()  # extra runs for comparison: "baseline", "pid", "nominal"
     vehicle: QuadrotorParams = field(default_factory=QuadrotorParams)
     physics: PhysicsParams = field(default_factory=PhysicsParams)
     control: ControlParams = field(default_factory=ControlParams)
     l1: L1Params = field(default_factory=L1Params)
+    pid: PidParams = field(default_factory=PidParams)
     formation: FormationParams = field(default_factory=FormationParams)
     leader: LeaderParams = field(default_factory=LeaderParams)
     initial: InitialParams = field(default_factory=InitialParams)

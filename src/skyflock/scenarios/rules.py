@@ -112,6 +112,21 @@ class Vec3:
 
 
 @dataclass(frozen=True)
+class Gains3:
+    """Three non-negative gains, one per axis."""
+
+    bound: float = 1e6
+
+    def describe(self) -> str:
+        return f"a list of 3 numbers in [0, {_fmt(self.bound)}]"
+
+    def check(self, key: str, v: Any) -> tuple[float, float, float]:
+        if not _numbers(v, 3, self.bound) or min(v) < 0.0:
+            raise ScenarioError(f"{key}: must be {self.describe()} (got {v!r:.80})")
+        return (float(v[0]), float(v[1]), float(v[2]))
+
+
+@dataclass(frozen=True)
 class Rows4:
     def describe(self) -> str:
         return "a list of [t, x, y, z] rows of finite numbers with increasing t"
@@ -193,7 +208,7 @@ RULES: dict[str, Any] = {
     "duration": Num(0.0, 86_400.0, lo_open=True),
     "seed": Num(0, 2**63 - 1, integer=True),
     "transport": Choice(("ideal", "dds")),
-    "compare": Names(("baseline", "nominal")),
+    "compare": Names(("baseline", "pid", "nominal")),
     # [vehicle]: paper Table 1
     "vehicle.mass": Num(0.0, 1000.0, lo_open=True),
     "vehicle.gravity": Num(0.0, 100.0, lo_open=True),
@@ -211,7 +226,7 @@ RULES: dict[str, Any] = {
     # [physics]
     "physics.rate": Num(100.0, 100_000.0),
     # [control]
-    "control.rate_controller": Choice(("l1", "baseline")),
+    "control.rate_controller": Choice(("l1", "baseline", "pid")),
     "control.outer_rate": Num(1.0, 10_000.0),
     "control.kp": Num(0.0, 1e4, lo_open=True),
     "control.kd": Num(0.0, 1e4, lo_open=True),
@@ -231,6 +246,12 @@ RULES: dict[str, Any] = {
     "l1.rate_bound": Num(0.0, 1e3, lo_open=True),
     "l1.sigma_rate_bound": Num(0.0, 1e12, lo_open=True),
     # [formation]
+    "pid.kp": Gains3(1e6),
+    "pid.ki": Gains3(1e9),
+    "pid.kd": Gains3(1e3),
+    "pid.kff": Gains3(1e6),
+    "pid.integrator_limit": Gains3(1e9),
+    "pid.derivative_cutoff": Num(0.0, 1e5, lo_open=True),
     "formation.radius": Num(0.0, 1e5, lo_open=True),
     "formation.spacing": Num(0.0, 1e5, lo_open=True),
     "formation.center_gain": Num(0.0, 1e4, lo_open=True),

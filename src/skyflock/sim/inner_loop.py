@@ -41,12 +41,15 @@ from ..control.l1 import (
     lyapunov_value,
     true_sigma,
 )
+from ..control.pid import PidGains, PidState, PidVehicle, pid_gains, pid_initial_state, pid_update
 from ..dynamics.quadrotor import EULER, RATES, QuadrotorModel, derivative, mix, model, rk4_step
 from ..jit import njit
 from ..scenarios.model import Scenario
 from ..vec3 import ZERO, Vec3, add, dot, row, store, store_row, sub, vec
 
 Array = NDArray[np.float64]
+RATE_L1, RATE_BASELINE, RATE_PID = 0, 1, 2
+RATE_LAWS = {"l1": RATE_L1, "baseline": RATE_BASELINE, "pid": RATE_PID}
 
 
 class InnerParams(NamedTuple):
@@ -56,7 +59,9 @@ class InnerParams(NamedTuple):
     cascade: CascadeGains  # attitude loop gains and limits
     l1: L1Gains  # L1 design (its omega = I_M^-1 also defines sigma(t) for the baseline)
     baseline: BaselineGains  # the non-adaptive rate loop
-    use_l1: bool  # rate controller: L1 (True) or the baseline
+    pid: PidGains  # the PID rate loop
+    rate_law: int  # the rate controller: RATE_L1, RATE_BASELINE or RATE_PID
+    use_l1: bool  # rate_law == RATE_L1 (the L1 diagnostics are recorded)
     disturbance: Vec3  # unmodelled body torque added to the rotors' [N m]
     dt: float  # physics step [s]
 
@@ -68,7 +73,8 @@ class InnerBuffers(NamedTuple):
     inertia: Array  # (N, 3) true inertia [kg m^2]
     thrust: Array  # (N,) collective thrust command [N]
     euler_des: Array  # (N, 3) desired attitude [rad]
-    ctrl: L1State  # the L1 state (unused by the baseline, whose x_tilde stays 0)
+    ctrl: L1State  # the L1 state (unused by the others, whose x_tilde stays 0)
+    pid: PidState  # the PID state (unused by the others)
     applied: Array  # (N, 3) torque the rotors produced at the last step [N m]
     sigma_prev: Array  # (N, 3) true sigma(t) at the last step [rad/s^2]
     flags: NDArray[np.int64]  # (2,) [a step has run (applied is valid), sigma_prev is valid]
@@ -85,6 +91,7 @@ def inner_params(s: Scenario) -> InnerParams:
         quad=model(q), cascade=cascade_gains(s.control),
         l1=l1_gains(design(s.l1, q.inertia, dt)),
         baseline=baseline_gains(s.l1.reference_pole, q.inertia, q.drag_rotational),
+        pid=pid_gains(s.pid, q.inertia, dt), rate_law=RATE_LAWS[s.control.rate_controller],
         use_l1=s.control.rate_controller == "l1",
         disturbance=tuple(float(t) for t in s.uncertainty.torque), dt=dt,  # type: ignore[arg-type]
     )
@@ -98,7 +105,8 @@ def inner_buffers(s: Scenario, state: Array) -> InnerBuffers:
         state=np.array(state, dtype=float), inertia=np.tile(
             s.vehicle.inertia * (1.0 + s.uncertainty.inertia), (n, 1)),
         thrust=np.full(n, s.vehicle.hover_thrust), euler_des=np.array(state[:, EULER]),
-        ctrl=initial_state(state[:, RATES]), applied=z.copy(), sigma_prev=z.copy(),
+        ctrl=initial_state(state[:, RATES]), pid=pid_initial_state(state[:, RATES]),
+        applied=z.copy(), sigma_prev=z.copy(),
         flags=np.zeros(2, dtype=np.int64), first_x_tilde=z.copy(), first_theta=z.copy(),
         first_sigma_hat=z.copy(), first_sigma=z.copy(),
     )
@@ -132,34 +140,58 @@ def _sigma_terms(g, k1, applied, sigma_prev, v, first, has_prev, first_sigma):
     return math.sqrt(dot(sigma, sigma)), rate
 
 
-# The hot loop takes its arrays one by one (14 of them), not in their InnerBuffers record: an
-# array read out of a tuple inside a loop is reference-counted at every use, which measured
-# ten times slower than the whole loop without it.
+@njit(cache=True, inline="always")
+def _read_pid(integral, accel, rate_prev, tau, v):
+    return PidVehicle(row(integral, v), row(accel, v), row(rate_prev, v), row(tau, v))
+
+
+@njit(cache=True, inline="always")
+def _write_pid(integral, accel, rate_prev, tau, v, s):
+    store_row(integral, v, s.integral)
+    store_row(accel, v, s.accel)
+    store_row(rate_prev, v, s.rate_prev)
+    store_row(tau, v, s.tau)
+
+
 @njit(cache=True)
-def _steps(p, n_steps, advance_last, state, inertia, thrust, euler_des, applied, sigma_prev,
-           flags, x_hat, theta, sigma, u, x_tilde, tau_prev, diag):
-    first_xt, first_th, first_sh, first_sg = diag[0], diag[1], diag[2], diag[3]
+def inner_steps(p, b, n_steps, advance_last):
+    """Advance the swarm by ``n_steps`` physics steps (the last one only controlled, not
+    integrated, unless ``advance_last``); returns the largest |x~|_inf [rad/s], |sigma|
+    [rad/s^2] and |d sigma/dt| [rad/s^3] of the steps.
+
+    The records' arrays are taken out once, here: an array read out of a tuple inside the
+    loop is reference-counted at every use, which measured ten times slower.
+    """
+    state, inertia, thrust, euler_des = b.state, b.inertia, b.thrust, b.euler_des
+    applied, sigma_prev, flags = b.applied, b.sigma_prev, b.flags
+    x_hat, theta, sigma, u, x_tilde, tau_l1 = b.ctrl
+    integral, accel, rate_prev, tau_pid = b.pid
+    first_xt, first_th, first_sh, first_sg = (b.first_x_tilde, b.first_theta,
+                                              b.first_sigma_hat, b.first_sigma)
     k1, work = np.empty(12), np.empty((4, 12))  # scratch of the laws, aliasing no input
     pe_max = sig_max = sig_rate_max = 0.0
     for step in range(n_steps):
         first, has_applied = step == 0, flags[0] != 0
         for v in range(state.shape[0]):
-            x = state[v]
+            x, applied_v = state[v], row(applied, v)
             rates, rr = row(state, v, 9), rate_reference(x, row(euler_des, v), p.cascade)
-            if p.use_l1:
-                s = _read_l1(x_hat, theta, sigma, u, x_tilde, tau_prev, v)
+            if p.rate_law == RATE_L1:
                 if first:
-                    store_row(first_th, v, s.theta_hat)
-                    store_row(first_sh, v, s.sigma_hat)
-                s, tau = l1_update(p.l1, s, rates, rr, row(applied, v), has_applied)
-                _write_l1(x_hat, theta, sigma, u, x_tilde, tau_prev, v, s)
-                pe_max = max(pe_max, abs(s.x_tilde[0]), abs(s.x_tilde[1]), abs(s.x_tilde[2]))
-                if first:
-                    store_row(first_xt, v, s.x_tilde)
+                    store_row(first_th, v, row(theta, v))
+                    store_row(first_sh, v, row(sigma, v))
+                c, tau = l1_update(p.l1, _read_l1(x_hat, theta, sigma, u, x_tilde, tau_l1, v),
+                                   rates, rr, applied_v, has_applied)
+                _write_l1(x_hat, theta, sigma, u, x_tilde, tau_l1, v, c)
+                pe_max = max(pe_max, abs(c.x_tilde[0]), abs(c.x_tilde[1]), abs(c.x_tilde[2]))
+            elif p.rate_law == RATE_PID:
+                pc, tau = pid_update(p.pid, _read_pid(integral, accel, rate_prev, tau_pid, v),
+                                     rates, rr, applied_v, has_applied)
+                _write_pid(integral, accel, rate_prev, tau_pid, v, pc)
             else:
                 tau = baseline_update(p.baseline, rates, rr)
-                if first:
-                    store_row(first_xt, v, ZERO)
+            if first:  # the baseline and PID have no predictor: x~ = 0 (L1: this step's)
+                store_row(first_xt, v, row(x_tilde, v) if p.rate_law == RATE_L1 else ZERO)
+                if p.rate_law != RATE_L1:
                     store_row(first_th, v, ZERO)
                     store_row(first_sh, v, ZERO)
             applied_v, thr, om = mix(allocate(tau, thrust[v], p.quad), p.quad)
@@ -174,18 +206,6 @@ def _steps(p, n_steps, advance_last, state, inertia, thrust, euler_des, applied,
         flags[0] = 1
         flags[1] = 1
     return pe_max, sig_max, sig_rate_max
-
-
-@njit(cache=True)
-def inner_steps(p, b, n_steps, advance_last):
-    """Advance the swarm by ``n_steps`` physics steps (the last one only controlled, not
-    integrated, unless ``advance_last``); returns the largest |x~|_inf [rad/s], |sigma|
-    [rad/s^2] and |d sigma/dt| [rad/s^3] of the steps."""
-    c = b.ctrl
-    diag = (b.first_x_tilde, b.first_theta, b.first_sigma_hat, b.first_sigma)
-    return _steps(p, n_steps, advance_last, b.state, b.inertia, b.thrust, b.euler_des,
-                  b.applied, b.sigma_prev, b.flags, c.x_hat, c.theta_hat, c.sigma_hat, c.u,
-                  c.x_tilde, c.tau, diag)
 
 
 @njit(cache=True)
@@ -261,12 +281,13 @@ class InnerLoop:
         return self.buffers.thrust
 
     @property
-    def cstate(self) -> L1State | BaselineState:
+    def cstate(self) -> L1State | PidState | BaselineState:
         """The rate controller's state (a copy)."""
-        c = self.buffers.ctrl
-        if self.is_l1:
-            return L1State(*(a.copy() for a in c))
-        return BaselineState(np.zeros_like(c.x_tilde))
+        if self.params.rate_law == RATE_L1:
+            return L1State(*(a.copy() for a in self.buffers.ctrl))
+        if self.params.rate_law == RATE_PID:
+            return PidState(*(a.copy() for a in self.buffers.pid))
+        return BaselineState(np.zeros_like(self.buffers.ctrl.x_tilde))
 
     def set_acceleration(self, state: Array, a_des: Array) -> None:
         """New outer-loop command: thrust and desired attitude for a desired acceleration."""

@@ -13,8 +13,8 @@ def comparison_scenarios(s: Scenario) -> dict[str, Scenario]:
     """The extra runs ``compare`` asks for: same scenario, one thing changed."""
     out: dict[str, Scenario] = {}
     for name in s.compare:
-        if name == "baseline":
-            ctl = dataclasses.replace(s.control, rate_controller="baseline")
+        if name in ("baseline", "pid"):
+            ctl = dataclasses.replace(s.control, rate_controller=name)
             out[name] = dataclasses.replace(s, control=ctl, compare=())
         elif name == "nominal":
             unc = dataclasses.replace(s.uncertainty, inertia=0.0)
