@@ -1,13 +1,23 @@
-"""Numba's ``njit``, or a pass-through when Numba is missing.
+"""Numba's ``njit`` for every law of skyflock, or a pass-through when Numba is missing.
 
-Every law of skyflock is one function decorated with :func:`njit`: compiled when Numba is
-installed (the fast path the simulator runs), the same plain Python function otherwise.
-``f.py_func`` is the uncompiled function for debugging.
+Every law is one function decorated with :func:`njit`: compiled when Numba is installed (the
+fast path the simulator runs), the same plain Python function otherwise; ``f.py_func`` is
+the uncompiled function for debugging.
+
+The compiled code is cached on disk, in a folder named after a digest of skyflock's own
+sources that hold compiled functions (``<NUMBA_CACHE_DIR or ~/.cache/skyflock>/numba-<digest>``).
+Numba checks a cached function against its own file only: a loop compiled with the laws of
+other files inlined would otherwise keep running an edited law's old code. With the digest,
+a change to any of those sources starts a fresh cache; the older folders are removed.
 """
 
 from __future__ import annotations
 
+import hashlib
+import os
+import shutil
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 try:
@@ -17,19 +27,70 @@ try:
 except ImportError:  # pragma: no cover - every law still runs, uncompiled
     HAVE_NUMBA = False
 
+KEEP_CACHES = 3  # digest folders kept (other checkouts or versions may share the base)
+PACKAGE_ROOT = Path(__file__).resolve().parent
+
+
+def source_digest(root: Path = PACKAGE_ROOT) -> str:
+    """A digest of the package's sources that hold compiled functions (those naming njit:
+    a compiled function can only inline another compiled one)."""
+    h = hashlib.sha256()
+    for f in sorted(root.rglob("*.py")):
+        text = f.read_bytes()
+        if b"njit" in text:
+            h.update(f.relative_to(root).as_posix().encode())
+            h.update(text)
+    return h.hexdigest()[:16]
+
+
+def cache_dir() -> Path:
+    """Where this version of skyflock's compiled laws are cached."""
+    env = os.environ.get("NUMBA_CACHE_DIR")
+    xdg = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    base = Path(env) if env else Path(xdg) / "skyflock"
+    return base / f"numba-{source_digest()}"
+
+
+def _prune(current: Path) -> None:
+    """Remove all but the newest KEEP_CACHES digest folders beside ``current``."""
+    try:
+        olds = sorted((p for p in current.parent.glob("numba-*") if p != current),
+                      key=lambda p: p.stat().st_mtime, reverse=True)
+    except OSError:
+        return
+    for p in olds[KEEP_CACHES - 1:]:
+        shutil.rmtree(p, ignore_errors=True)
+
+
+CACHE_DIR = cache_dir()
+if HAVE_NUMBA:
+    _prune(CACHE_DIR)
+
 
 def njit(*args: Any, **kwargs: Any) -> Any:
-    """``numba.njit`` with NumPy's floating-point error model: a division by zero gives inf
-    or NaN, as in NumPy (a run then ends "diverged"), instead of a test before every
-    division and a ZeroDivisionError out of compiled code."""
-    if HAVE_NUMBA:
-        kwargs.setdefault("error_model", "numpy")
-        return numba.njit(*args, **kwargs)
+    """``numba.njit`` with skyflock's cache folder and NumPy's floating-point error model: a
+    division by zero gives inf or NaN, as in NumPy (a run then ends "diverged"), instead of
+    a test before every division and a ZeroDivisionError out of compiled code."""
+    if not HAVE_NUMBA:
+        def wrap(f: Callable[..., Any]) -> Callable[..., Any]:
+            f.py_func = f  # type: ignore[attr-defined]  # as a Numba dispatcher has
+            return f
 
-    def wrap(f: Callable[..., Any]) -> Callable[..., Any]:
-        f.py_func = f  # type: ignore[attr-defined]  # as a Numba dispatcher has
-        return f
+        return wrap(args[0]) if args and callable(args[0]) else wrap
+    kwargs.setdefault("error_model", "numpy")
+    decorator = numba.njit(**kwargs)
 
-    return wrap(args[0]) if args and callable(args[0]) else wrap
+    def compile_here(f: Callable[..., Any]) -> Any:
+        # the cache folder is chosen when the decorator enables caching: set it just then,
+        # so that other libraries' Numba functions keep theirs
+        saved = numba.config.CACHE_DIR
+        numba.config.CACHE_DIR = str(CACHE_DIR)
+        try:
+            return decorator(f)
+        finally:
+            numba.config.CACHE_DIR = saved
 
-__all__ = ["HAVE_NUMBA", "njit"]
+    return compile_here(args[0]) if args and callable(args[0]) else compile_here
+
+
+__all__ = ["CACHE_DIR", "HAVE_NUMBA", "njit", "source_digest"]
