@@ -83,12 +83,13 @@ def njit(*args: Any, **kwargs: Any) -> Any:
     def compile_here(f: Callable[..., Any]) -> Any:
         # the cache folder is chosen when the decorator enables caching: set it just then,
         # so that other libraries' Numba functions keep theirs
-        saved = numba.config.CACHE_DIR
-        numba.config.CACHE_DIR = str(CACHE_DIR)
+        config: Any = numba.config  # its settings are set at run time, from the environment
+        saved = config.CACHE_DIR
+        config.CACHE_DIR = str(CACHE_DIR)
         try:
             return decorator(f)
         finally:
-            numba.config.CACHE_DIR = saved
+            config.CACHE_DIR = saved
 
     return compile_here(args[0]) if args and callable(args[0]) else compile_here
 
