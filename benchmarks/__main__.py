@@ -1,4 +1,4 @@
-"""``python -m benchmarks [--quick] [--out out/bench/bench.json] [--only SECTION ...]``.
+"""``python -m benchmarks [--quick] [--out FILE] [--only SECTION ...] [--against COMMIT]``.
 
 Prints the table (Markdown) and writes it, with the raw numbers and the machine,
 as JSON. ``--quick`` runs every section at a reduced size (seconds, not minutes):
@@ -16,7 +16,7 @@ from pathlib import Path
 
 from .common import Row, Skipped, check, machine, table
 
-SECTIONS = ("sim", "rotorpy", "dds", "launch")
+SECTIONS = ("sim", "regression", "rotorpy", "dds", "launch")
 
 
 def _clean(v):
@@ -29,9 +29,14 @@ def _clean(v):
     return v
 
 
-def run(quick: bool, out: Path, only: tuple[str, ...] = SECTIONS) -> dict:
-    """Every section asked for; returns the JSON document (also written to ``out``)."""
+def run(quick: bool, out: Path, only: tuple[str, ...] = SECTIONS,
+        against: str = "") -> dict:
+    """Every section asked for; returns the JSON document (also written to ``out``).
+    ``against``: the commit the regression section compares with (default its BEFORE)."""
     from . import simbench
+    from .regression import BEFORE
+
+    against = against or BEFORE
 
     rows: list[Row] = []
     skipped: list[Skipped] = []
@@ -49,6 +54,13 @@ def run(quick: bool, out: Path, only: tuple[str, ...] = SECTIONS) -> dict:
             r, x = fn(quick)
             rows += r
             raw.update(x)
+    if "regression" in only:
+        from .regression import regression_rows
+
+        r, s, x = regression_rows(quick, against)
+        rows += r
+        skipped += s
+        raw["regression"] = x
     if "rotorpy" in only:
         from . import rotorpy_bench
 
@@ -101,9 +113,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", type=Path, default=Path("out/bench/bench.json"))
     ap.add_argument("--quick", action="store_true", help="every section at a reduced size")
     ap.add_argument("--only", nargs="+", choices=SECTIONS, default=list(SECTIONS))
+    ap.add_argument("--against", default="", metavar="COMMIT",
+                    help="the commit the regression section measures beside this checkout")
     a = ap.parse_args(argv)
     try:
-        run(a.quick, a.out, tuple(a.only))
+        run(a.quick, a.out, tuple(a.only), a.against)
     except KeyboardInterrupt:
         print("python -m benchmarks: interrupted", file=sys.stderr)
         return 130
