@@ -18,7 +18,7 @@ from ..jit import njit
 
 LO, HI = 1e-6, 1e3  # [s] range of the log bins
 PER_DECADE = 100
-BINS = int(round(math.log10(HI / LO) * PER_DECADE))
+BINS = round(math.log10(HI / LO) * PER_DECADE)
 
 
 class AgeHistogram:

@@ -40,7 +40,8 @@ def _stateless(i, stamp, values, vid, role, mode, now, vehicles, own_id, leader,
         return 4
     if role[i] == 0 and not leader[v]:
         return 5
-    if abs(values[i, 0]) > pos_bound or abs(values[i, 1]) > pos_bound or abs(values[i, 2]) > pos_bound:
+    if (abs(values[i, 0]) > pos_bound or abs(values[i, 1]) > pos_bound
+            or abs(values[i, 2]) > pos_bound):
         return 6
     if math.sqrt(values[i, 3] * values[i, 3] + values[i, 4] * values[i, 4]
                  + values[i, 5] * values[i, 5]) > speed_bound:
@@ -89,7 +90,8 @@ def _record_one(v, seq, stamp, keep_age, now, deadline, received, lost, misses, 
     last = last_seq[v]
     if last >= 0 and seq > last + 1:
         lost[v] += seq - last - 1
-    if math.isfinite(deadline) and not math.isnan(last_arrival[v]) and now - last_arrival[v] > deadline:
+    if (math.isfinite(deadline) and not math.isnan(last_arrival[v])
+            and now - last_arrival[v] > deadline):
         misses[v] += 1
     last_seq[v] = seq
     last_arrival[v] = now

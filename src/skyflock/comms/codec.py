@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 from cyclonedds.core import DDSException
 
-from .compat import invalid_sample, take_serialized
+from .compat import attach_info, invalid_sample, take_serialized
 from .layout import layout, xcdr1_dtype, xcdr1_format, xcdr1_items, xcdr1_size
 from .messages import SwarmState, VehicleState
 
@@ -93,7 +93,7 @@ def _decoded(data: bytes, info) -> object:
     if not info.valid_data:
         return invalid_sample(VehicleState, data, info)
     s = decode_vehicle_state(data)
-    s.sample_info = info
+    attach_info(s, info)
     return s
 
 

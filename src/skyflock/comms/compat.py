@@ -15,16 +15,22 @@ the API skyflock uses, except:
 * only a library built with DDS Security exports the ``DDS_Security_*``
   helpers, which is how :func:`has_security` tells.
 
-Every function takes the binding's own entities and returns plain numbers.
+Both set each taken sample's ``sample_info`` at run time, an attribute no message type
+declares: :func:`info_of` and :func:`attach_info` read and set it, typed.
+
+Every other function takes the binding's own entities and returns plain numbers.
 """
 
 from __future__ import annotations
 
 import ctypes as ct
 from functools import cache
-from typing import Any
+from typing import TYPE_CHECKING, Any, Protocol, cast
 
 from cyclonedds.internal import dds_c_t, load_cyclonedds
+
+if TYPE_CHECKING:
+    from cyclonedds.internal import SampleInfo
 
 _U64 = 1 << 64
 
@@ -127,6 +133,22 @@ def _take_binding() -> Any:
         mask = SampleState.Any | ViewState.Any | InstanceState.Any
         return lambda ref, n: ddspy_take(ref, mask, n)
     return ddspy_take
+
+
+class _Taken(Protocol):
+    sample_info: SampleInfo
+
+
+def info_of(sample: object) -> SampleInfo:
+    """``sample.sample_info``: the SampleInfo the binding sets on every sample ``take()``
+    returns (a message or an ``InvalidSample`` notice). The message types do not declare it
+    (a declared field would be a field on the wire), so it is read here, typed."""
+    return cast(_Taken, sample).sample_info
+
+
+def attach_info(sample: object, info: SampleInfo) -> None:
+    """Set ``sample.sample_info`` as the binding's own ``take()`` does (see :func:`info_of`)."""
+    cast(_Taken, sample).sample_info = info
 
 
 def invalid_sample(typ: Any, data: bytes, info: Any) -> Any:

@@ -68,7 +68,7 @@ def load_xml(path: str) -> str | None:
 
 def loss_internal(fraction: float) -> str:
     """Cyclone's own packet-drop test option: each outgoing packet lost with this probability."""
-    permille = int(round(1000 * fraction))
+    permille = round(1000 * fraction)
     return f"<Test><XmitLossiness>{permille}</XmitLossiness></Test>" if permille else ""
 
 

@@ -38,7 +38,8 @@ class SwarmView:
     leader_acceleration: Array  # (F, 3)
     leader_age: Array  # (F,) [s] tick time minus the stamp of that sample
     leader_fresh: NDArray[np.bool_]  # (F,) a sample arrived in time
-    peer_position: Array  # (F, 3) follower positions as all know them, or (F, F, 3) per receiver (NaN = unknown)
+    # (F, 3) follower positions as all know them, or (F, F, 3) per receiver (NaN = unknown)
+    peer_position: Array
 
 
 class Transport(Protocol):

@@ -90,7 +90,7 @@ class DdsSettings:
     tick_timeout: float = 0.05  # [s] wall time a tick waits for samples in flight
     discovery_timeout: float = 10.0  # [s] wall time to wait for every reader to match
     interface: str = "lo"
-    limits: ValidationLimits = ValidationLimits()
+    limits: ValidationLimits = field(default_factory=ValidationLimits)
     xml: str | None = None  # a complete Cyclone configuration instead of the default
     leader_silent: tuple[float, ...] = ()  # [start, end) sim seconds: the leader does not write
     xmit_loss: float = 0.0  # fraction of packets Cyclone drops on send (test option)
@@ -143,7 +143,7 @@ class DdsTransport:
         self.known = np.full((vehicles, vehicles, 9), np.nan)  # receiver, sender, pos/vel/acc
         self.known_stamp = np.full((vehicles, vehicles), -math.inf)
         self.events: Counter = Counter()
-        self.config_received = [None] * nf
+        self.config_received: list[FormationConfig | None] = [None] * nf
         self._wait_for_discovery()
 
     def _create(self, config: FormationConfig) -> None:
@@ -154,15 +154,18 @@ class DdsTransport:
         for _ in range(vehicles):
             self.parts.append(DomainParticipant(settings.domain_id))
         self.topics = [Topic(p, VEHICLE_STATE_TOPIC, VehicleState, qos=qos) for p in self.parts]
-        self.writers = [DataWriter(p, t, qos=qos) for p, t in zip(self.parts, self.topics, strict=True)]
+        self.writers = [DataWriter(p, t, qos=qos)
+                        for p, t in zip(self.parts, self.topics, strict=True)]
         rqos = Qos(*qos, Policy.IgnoreLocal.Participant)  # a vehicle does not hear itself
         self.readers = [None] + [DataReader(self.parts[i], self.topics[i], qos=rqos)
                                  for i in range(1, vehicles)]
         ctopic = Topic(self.parts[0], FORMATION_CONFIG_TOPIC, FormationConfig, qos=cqos)
         self.config_writer = DataWriter(self.parts[0], ctopic, qos=cqos)
         self.config_writer.write(config)
-        self.config_topics = [Topic(self.parts[i], FORMATION_CONFIG_TOPIC, FormationConfig, qos=cqos)
-                              for i in range(1, vehicles)]
+        self.config_topics = [
+            Topic(self.parts[i], FORMATION_CONFIG_TOPIC, FormationConfig, qos=cqos)
+            for i in range(1, vehicles)
+        ]
         self.config_readers = [DataReader(self.parts[i], t, qos=cqos)
                                for i, t in zip(range(1, vehicles), self.config_topics, strict=True)]
 
@@ -184,8 +187,8 @@ class DdsTransport:
                 f"dds: readers did not match all {self.n - 1} writers within "
                 f"{self.settings.discovery_timeout:g} s (incompatible QoS or no loopback?)"
             )
-        for i, r in enumerate(self.config_readers):
-            got = r.take(N=4)
+        for i, cr in enumerate(self.config_readers):
+            got = cr.take(N=4)
             if got:
                 self.config_received[i] = got[-1]
 
@@ -217,7 +220,8 @@ class DdsTransport:
         return self._view(t)
 
     def _drain(self, j: int, now: float) -> int:
-        """Take everything follower j's reader holds; return how many fresh samples (stamp == now)."""
+        """Take everything follower j's reader holds; return how many samples are fresh
+        (stamp == now)."""
         fresh = 0
         validator = self.validators[j]
         for s in take_vehicle_states(self.readers[j], 1024):

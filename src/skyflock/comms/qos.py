@@ -21,7 +21,7 @@ from cyclonedds.core import Policy, Qos
 
 
 def _ns(seconds: float) -> int:
-    return int(round(seconds * 1e9))
+    return round(seconds * 1e9)
 
 
 @dataclass(frozen=True)

@@ -136,7 +136,7 @@ class SampleValidator:
         if self._pinned[vid] != NO_WRITER:
             return None if int(self._pinned[vid]) == writer else "impostor"
         held = int(self._owner[vid])
-        if held == NO_WRITER or held == writer:
+        if held in (NO_WRITER, writer):
             return None
         if now - self._heard[vid] <= self.limits.rebind_after:
             return "impostor"
@@ -166,6 +166,7 @@ class SampleValidator:
     def _sequence(self, vid: int, seq: int, now: float) -> str | None:
         last = int(self._last[vid])
         held = self._owner[vid] != NO_WRITER
-        if last >= 0 and seq <= last and (not held or now - self._heard[vid] <= self.limits.rebind_after):
+        if last >= 0 and seq <= last and (
+                not held or now - self._heard[vid] <= self.limits.rebind_after):
             return "sequence_backwards"
         return None

@@ -68,15 +68,16 @@ class Agent:
         self.is_leader = vid == 0
         self.start_at = start_at
         profile = s.qos if s.dds.qos == "custom" else PROFILES[s.dds.qos]
-        self.profile = profile
         # gaps are counted against the QoS deadline, or (Table 2: infinite) the failsafe timeout
-        self.link_deadline = profile.deadline if math.isfinite(profile.deadline) else s.failsafe.timeout
+        self.link_deadline = (profile.deadline if math.isfinite(profile.deadline)
+                              else s.failsafe.timeout)
         self.ep = VehicleEndpoint(s.dds.domain_id, tag, profile, interface=interface,
                                   xml=load_xml(s.dds.config_file), xmit_loss=s.dds.xmit_loss,
                                   reader=not self.is_leader, leader=self.is_leader,
                                   peers=peers, leader_topic=leader_topic(s, vid),
                                   security=vehicle_security(s.dds, vid),
-                                  max_participants=max(120, s.vehicles + 20) if peers is None else 2)
+                                  max_participants=(max(120, s.vehicles + 20) if peers is None
+                                                    else 2))
         self.traj = build_trajectory(s.leader)
         self.state = initial_state(s, self.traj)[vid:vid + 1].copy()
         self.inner = InnerLoop(s, self.state)
@@ -126,7 +127,9 @@ class Agent:
         gc.collect()
         gc.freeze()
         sys.setswitchinterval(0.001)
-        if self.is_leader:  # durable (transient local): followers find it when they match
+        # the leader's endpoint alone has a config writer; durable (transient local): the
+        # followers find the config when they match
+        if self.ep.config_writer is not None:
             f = s.formation
             self.ep.config_writer.write(FormationConfig(
                 0, f.radius, f.spacing, f.center_gain, f.repulsion_gain, f.damping,
@@ -149,9 +152,9 @@ class Agent:
                     c.radius, c.spacing, c.center_gain, c.repulsion_gain, c.damping,
                     c.damping_mode, c.plane, c.altitude_offset))
         tick = 1.0 / s.control.outer_rate
-        sub = int(round(s.physics.rate / s.control.outer_rate))
-        n_ticks = int(math.floor(s.duration * s.control.outer_rate + 1e-9)) + 1
-        rec_every = max(1, int(round(s.control.outer_rate / s.output.record_rate)))
+        sub = round(s.physics.rate / s.control.outer_rate)
+        n_ticks = math.floor(s.duration * s.control.outer_rate + 1e-9) + 1
+        rec_every = max(1, round(s.control.outer_rate / s.output.record_rate))
         # a restarted process joins at the current tick (a late first start catches up)
         # staggered: vehicle k ticks k/N of a period after the common grid, so the swarm's
         # processes do not all wake, write and read at the same instant (and each follower
@@ -343,6 +346,8 @@ class Agent:
             self.ref = self.traj.sample(t)
             self.a_des = leader_acceleration_of(self.prm, self.state, self.ref)
         else:
+            # only vehicle 0 has no reader (view None), and it always leads
+            assert view is not None
             self.mode = Mode(int(self.guard.update(self.state[:, POS], view.leader_age)[0]))
             self.a_des = follower_acceleration_of(self.prm, self.state, view, self.guard)
         self.inner.set_acceleration(self.state, self.a_des)

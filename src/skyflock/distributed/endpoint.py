@@ -14,6 +14,7 @@ from cyclonedds.pub import DataWriter
 from cyclonedds.sub import DataReader
 from cyclonedds.topic import Topic
 
+from ..comms.compat import info_of
 from ..comms.config import WRITER_CACHE, cyclone_xml, loss_internal
 from ..comms.dds import close
 from ..comms.messages import (
@@ -128,7 +129,7 @@ class VehicleEndpoint:
             return None
         end = time.monotonic() + timeout
         while time.monotonic() < end:
-            got = [c for c in self.config_reader.take(N=8) if c.sample_info.valid_data]
+            got = [c for c in self.config_reader.take(N=8) if info_of(c).valid_data]
             if got:
                 return got[-1]
             time.sleep(0.01)

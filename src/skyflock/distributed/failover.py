@@ -22,6 +22,7 @@ import math
 import numpy as np
 
 from ..comms.channel import DelayChannel
+from ..comms.compat import info_of
 from ..comms.dds import LinkStats
 from ..comms.messages import LeaderState, VehicleState
 from ..comms.validate import SampleValidator, ValidationLimits
@@ -70,7 +71,7 @@ class LeaderLink:
     def publish(self, now: float, state: np.ndarray, a_des: np.ndarray, leading: bool,
                 mode: int) -> bool:
         """Write this vehicle's state as a leader candidate; False if DDS timed out."""
-        if self.ep.leader_writer is None:
+        if self.ep.leader_writer is None or self.strength is None:  # no writer without strength
             return True
         from cyclonedds.core import DDSException
 
@@ -92,10 +93,11 @@ class LeaderLink:
         if self.ep.leader_reader is None:
             return
         for smp in self.ep.leader_reader.take(N=4096):
-            if not smp.sample_info.valid_data:
+            info = info_of(smp)
+            if not info.valid_data:
                 continue
             st = smp.state
-            if self.validator.check(st, now, smp.sample_info.publication_handle) is not None:
+            if self.validator.check(st, now, info.publication_handle) is not None:
                 continue
             sample = (st.vehicle_id, smp.strength, st.seq, st.stamp,
                       (*st.position, *st.velocity, *st.acceleration))

@@ -17,6 +17,7 @@ from cyclonedds.domain import Domain, DomainParticipant
 from cyclonedds.sub import DataReader
 from cyclonedds.topic import Topic
 
+from ..comms.compat import info_of
 from ..comms.config import cyclone_xml
 from ..comms.dds import close
 from ..comms.messages import (
@@ -31,7 +32,8 @@ MODES = {0: "track", 1: "formation", 2: "hold", 3: "land"}
 
 
 def table(latest: dict[int, VehicleState], radius: float | None, now: float, plane: str) -> str:
-    rows = [f"{'id':>3} {'role':>8} {'mode':>9} {'x':>8} {'y':>8} {'z':>7} {'radius err':>10} {'age [ms]':>9}"]
+    rows = [f"{'id':>3} {'role':>8} {'mode':>9} {'x':>8} {'y':>8} {'z':>7} "
+            f"{'radius err':>10} {'age [ms]':>9}"]
     lead = latest.get(0)
     for vid in sorted(latest):
         s = latest[vid]
@@ -64,10 +66,10 @@ def monitor(domain_id: int, tag: str | None, interface: str = "lo", duration: fl
     try:
         while time.monotonic() < end:
             for c in creader.take(N=8):
-                if c.sample_info.valid_data:
+                if info_of(c).valid_data:
                     cfg = c
             for s in reader.take(N=4096):
-                if s.sample_info.valid_data and all(np.isfinite(s.position)):
+                if info_of(s).valid_data and all(np.isfinite(s.position)):
                     latest[s.vehicle_id] = s
             text = table(latest, cfg.radius if cfg else None, time.time(),
                          cfg.plane if cfg else "horizontal")

@@ -40,7 +40,8 @@ class TickProfile:
     def summary(self) -> dict:
         """Mean microseconds per tick of each part."""
         n = max(self.ticks, 1)
-        return {"ticks": self.ticks, **{p: 1e6 * t / n for p, t in zip(self.PARTS, self.total)}}
+        per_part = zip(self.PARTS, self.total, strict=True)
+        return {"ticks": self.ticks, **{p: 1e6 * t / n for p, t in per_part}}
 
 
 class Recorder:
@@ -49,7 +50,7 @@ class Recorder:
     def __init__(self, s: Scenario, inner: InnerLoop, n: int, out: Path, name: str) -> None:
         self.inner, self.out, self.name = inner, out, name
         self.r = 0
-        self.rec = {
+        self.rec: dict[str, np.ndarray] = {  # one row per recorded tick
             "times": np.zeros(n), "states": np.zeros((n, 12)), "modes": np.zeros(n, np.int8),
             "reference": np.full((n, 3), np.nan), "prediction_error": np.zeros(n),
             "attitude_error": np.zeros(n), "lyapunov": np.zeros(n),

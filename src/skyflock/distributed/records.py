@@ -45,7 +45,7 @@ class AgentRecords:
 
 def record_period(s: Scenario) -> float:
     """[s] between two recorded ticks of an agent."""
-    every = max(1, int(round(s.control.outer_rate / s.output.record_rate)))
+    every = max(1, round(s.control.outer_rate / s.output.record_rate))
     return every / s.control.outer_rate
 
 
@@ -74,7 +74,7 @@ def load_records(s: Scenario, agents_dir: Path) -> AgentRecords:
     lid = np.full((r, n), -1, np.int32)
     pe, lyap, att = (np.full((r, n), np.nan) for _ in range(3))
     ref = np.full((r, 3), np.nan)
-    for (vid, rec), i in zip(files, idx):
+    for (vid, rec), i in zip(files, idx, strict=True):
         states[i, vid] = rec["states"]
         modes[i, vid] = rec["modes"]
         pe[i, vid] = rec["prediction_error"]
@@ -86,8 +86,8 @@ def load_records(s: Scenario, agents_dir: Path) -> AgentRecords:
             age[i, vid] = rec["leader_age"]
             wall[i, vid] = rec["wall"]
             lid[i, vid] = rec["leader_id"]
-    return AgentRecords(np.arange(r) * period, states, modes, age, wall, lid, pe, lyap, att, ref,
-                        stats, lives)
+    times = np.arange(r, dtype=np.float64) * period
+    return AgentRecords(times, states, modes, age, wall, lid, pe, lyap, att, ref, stats, lives)
 
 
 def min_separation(positions: NDArray[np.float64]) -> float:
