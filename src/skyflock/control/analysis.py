@@ -47,10 +47,9 @@ def first_order_gap_l1_norm(a: float, w: float) -> float:
     if a <= 0.0 or w <= 0.0:
         raise ValueError("poles must be positive")
     x = (w - a) / a
-    if abs(x) < 1e-8:
-        t_star = (1.0 - x / 2.0 + x * x / 3.0) / a
-    else:
-        t_star = math.log1p(x) / (a * x)
+    # near w == a, log1p(x) / x by its series 1 - x/2 + x^2/3 (at x = 0 it is 0/0)
+    t_star = ((1.0 - x / 2.0 + x * x / 3.0) / a if abs(x) < 1e-8
+              else math.log1p(x) / (a * x))
     return 2.0 * math.exp(-a * t_star) / w
 
 

@@ -36,7 +36,8 @@ def initial_positions(s: Scenario, leader_start: np.ndarray) -> np.ndarray:
     """Start points (N, 3): the leader on its trajectory, followers around it."""
     rng = np.random.default_rng(s.seed)
     f = s.followers
-    z = leader_start[2] + (s.formation.altitude_offset if s.formation.plane == "horizontal" else 0.0)
+    offset = s.formation.altitude_offset if s.formation.plane == "horizontal" else 0.0
+    z = leader_start[2] + offset
     out = np.empty((f + 1, 3))
     out[0] = leader_start
     if s.initial.layout == "ring":
@@ -54,7 +55,8 @@ def initial_positions(s: Scenario, leader_start: np.ndarray) -> np.ndarray:
     return out
 
 
-def _random_layout(s: Scenario, center: np.ndarray, z: float, rng: np.random.Generator) -> np.ndarray:
+def _random_layout(s: Scenario, center: np.ndarray, z: float,
+                   rng: np.random.Generator) -> np.ndarray:
     """Uniform in a disc of radius initial.radius, at least 1.2 L apart (and from the leader).
 
     Accepted points are binned in square cells of side 1.2 L, so a candidate is compared
@@ -96,4 +98,5 @@ def step_counts(s: Scenario) -> tuple[float, int, int, int]:
     """(physics step [s], physics steps of the run, steps per outer tick, steps per record)."""
     steps = round(s.duration * s.physics.rate)
     outer_div = round(s.physics.rate / s.control.outer_rate)
-    return 1.0 / s.physics.rate, steps, outer_div, max(1, round(s.physics.rate / s.output.record_rate))
+    record_div = max(1, round(s.physics.rate / s.output.record_rate))
+    return 1.0 / s.physics.rate, steps, outer_div, record_div
