@@ -147,5 +147,5 @@ def formation_acceleration(pos: np.ndarray, vel: np.ndarray, leader_pos: np.ndar
     f, c = formation_gains(prm), cascade_gains(cascade or CascadeParams())
     x = np.zeros((len(pos), 12))
     x[:, 0:3], x[:, 3:6] = pos, vel
-    return np.array([_follower_acceleration(x[i], *(_rows(a[i])[0] for a in (
+    return np.array([_follower_acceleration(x[i], i + 1, *(_rows(a[i])[0] for a in (
         leader_pos, leader_vel, leader_acc, rep)), f, c) for i in range(len(pos))])

@@ -133,7 +133,7 @@ class Agent:
             f = s.formation
             self.ep.config_writer.write(FormationConfig(
                 0, f.radius, f.spacing, f.center_gain, f.repulsion_gain, f.damping,
-                f.damping_mode, f.plane, f.altitude_offset, "ring"))
+                f.damping_mode, f.plane, f.altitude_offset, f.law))
         if self.wait_start:
             self.out.mkdir(parents=True, exist_ok=True)
             (self.out / f"vehicle-{self.vid}.ready").touch()
@@ -148,9 +148,11 @@ class Agent:
             self.config = self.ep.wait_config(max(CONFIG_WAIT, self.start_at - time.time()))
             if self.config is not None:  # the leader's word on the formation wins
                 c = self.config
+                # the wedge's angle is not on the wire: the follower's own scenario gives it
                 self.s = s = dataclasses.replace(s, formation=FormationParams(
                     c.radius, c.spacing, c.center_gain, c.repulsion_gain, c.damping,
-                    c.damping_mode, c.plane, c.altitude_offset))
+                    c.damping_mode, c.plane, c.altitude_offset, c.shape,
+                    s.formation.wedge_angle_deg))
         tick = 1.0 / s.control.outer_rate
         sub = round(s.physics.rate / s.control.outer_rate)
         n_ticks = math.floor(s.duration * s.control.outer_rate + 1e-9) + 1
@@ -349,7 +351,8 @@ class Agent:
             # only vehicle 0 has no reader (view None), and it always leads
             assert view is not None
             self.mode = Mode(int(self.guard.update(self.state[:, POS], view.leader_age)[0]))
-            self.a_des = follower_acceleration_of(self.prm, self.state, view, self.guard)
+            self.a_des = follower_acceleration_of(self.prm, self.state, view, self.guard,
+                                                  self.vid)
         self.inner.set_acceleration(self.state, self.a_des)
 
     def _flush(self, status: str, wait: bool = True) -> None:

@@ -97,7 +97,7 @@ def warm_kernels(s: Scenario) -> None:
                      leader_acceleration=np.zeros((1, 3)), leader_age=np.zeros(1),
                      leader_fresh=np.ones(1, bool), peer_position=full[None, 1:, 0:3])
     guard.update(st[:, 0:3], view.leader_age)
-    inner.set_acceleration(st, follower_acceleration_of(prm, st, view, guard))
+    inner.set_acceleration(st, follower_acceleration_of(prm, st, view, guard, 1))
     leader_acceleration_of(prm, full[0:1], (full[0, 0:3], full[0, 3:6], full[0, 3:6]))
     _, info = inner.run(st.copy(), 1)
     one = np.zeros((1, 1))  # the agents' record terms

@@ -35,6 +35,7 @@ from ..jit import njit
 
 COINCIDENT = 1e-9  # [m] closer than this, two points have no direction: no force
 LARGEST = 1.7976931348623157e308  # the largest float: what an infinite input is clipped to
+HEADING_SPEED = 0.5  # [m/s] the wedge turns with the leader's velocity beyond about this
 
 
 @dataclass(frozen=True)
@@ -49,6 +50,8 @@ class FormationParams:
     damping_mode: str = "absolute"  # "absolute" (paper) or "relative" (+ leader feed-forward)
     plane: str = "horizontal"  # "horizontal" (paper, altitude hold) or "3d"
     altitude_offset: float = 0.0  # follower altitude minus leader altitude [m] (horizontal)
+    law: str = "ring"  # "ring" (the paper's potentials) | "wedge" (a V behind the leader)
+    wedge_angle_deg: float = 30.0  # wedge: half-angle between its arms [deg]
 
 
 class FormationGains(NamedTuple):
@@ -62,15 +65,20 @@ class FormationGains(NamedTuple):
     relative: bool  # damping relative to the leader, with its acceleration fed forward
     kdim: int  # 2: the horizontal plane (altitude held by the PD loop); 3: 3D
     altitude_offset: float  # [m], horizontal plane only
+    wedge: bool  # the wedge law (else the ring)
+    arm_cos: float  # cos and sin of the wedge's half-angle [-]
+    arm_sin: float
 
 
 def formation_gains(p: FormationParams) -> FormationGains:
     horizontal = p.plane == "horizontal"
+    a = math.radians(p.wedge_angle_deg)
     return FormationGains(
         radius=p.radius, spacing=p.spacing, center_gain=p.center_gain,
         repulsion_gain=p.repulsion_gain, damping=p.damping,
         relative=p.damping_mode == "relative", kdim=2 if horizontal else 3,
-        altitude_offset=p.altitude_offset,
+        altitude_offset=p.altitude_offset, wedge=p.law == "wedge", arm_cos=math.cos(a),
+        arm_sin=math.sin(a),
     )
 
 
@@ -115,42 +123,80 @@ def finite_or_zero(x):
 
 
 @njit(cache=True, inline="always")
-def follower_acceleration(x, leader_pos, leader_vel, leader_acc, rep, f, c):
-    """u_i of eq. (27) [m/s^2] (Vec3) for a follower in state ``x`` (12,).
+def wedge_slot(i, leader_pos, leader_vel, f):
+    """Where follower ``i`` (1..F) belongs in the wedge (Vec3) [m].
+
+    Pair k = (i + 1) // 2 sits k r behind the leader along the two arms, odd i on the left
+    and even i on the right, the arms at +-wedge_angle from the leader's backward heading,
+    at the leader's height. The heading is the direction of the leader's horizontal
+    velocity plus HEADING_SPEED along +x: +x at rest, the direction of flight when fast,
+    continuous in between.
+    """
+    hx, hy = finite_or_zero(leader_vel[0]) + HEADING_SPEED, finite_or_zero(leader_vel[1])
+    n = math.hypot(hx, hy)
+    hx, hy = (hx / n, hy / n) if n > 0.0 else (1.0, 0.0)
+    side = 1.0 if i % 2 == 1 else -1.0
+    d = ((i + 1) // 2) * f.radius
+    ax = -hx * f.arm_cos - side * hy * f.arm_sin  # the backward heading turned by +-angle
+    ay = -hy * f.arm_cos + side * hx * f.arm_sin
+    return (leader_pos[0] + d * ax, leader_pos[1] + d * ay, leader_pos[2])
+
+
+@njit(cache=True, inline="always")
+def formation_pull(x, i, leader_pos, leader_vel, f):
+    """The shape's attraction (Vec3) [m/s^2]: the ring's centre force f_c of eq. (46), or
+    the wedge's spring -K_c (xi - slot) to follower i's slot."""
+    if f.wedge:
+        slot = wedge_slot(i, leader_pos, leader_vel, f)
+        k = -f.center_gain
+        return (k * (x[0] - slot[0]), k * (x[1] - slot[1]), k * (x[2] - slot[2]))
+    e0, e1, e2 = x[0] - leader_pos[0], x[1] - leader_pos[1], x[2] - leader_pos[2]
+    if f.kdim == 2:
+        e2 = 0.0
+    coef = center_coefficient(math.sqrt(e0 * e0 + e1 * e1 + e2 * e2), f.radius, f.center_gain)
+    return (e0 * coef, e1 * coef, e2 * coef)
+
+
+@njit(cache=True, inline="always")
+def follower_acceleration(x, i, leader_pos, leader_vel, leader_acc, rep, f, c):
+    """u_i of eq. (27) [m/s^2] (Vec3) for follower ``i`` (1..F) in state ``x`` (12,).
 
     ``leader_*`` (Vec3) what the follower knows of the leader (NaN velocity or acceleration:
     unknown, taken as 0); ``rep`` (Vec3) the summed repulsion sum_j f_a,ij; ``f``
     FormationGains, ``c`` CascadeGains (kp, kd of the altitude hold on the horizontal plane).
     """
-    e0, e1, e2 = x[0] - leader_pos[0], x[1] - leader_pos[1], x[2] - leader_pos[2]
-    if f.kdim == 2:
-        e2 = 0.0
-    coef = center_coefficient(math.sqrt(e0 * e0 + e1 * e1 + e2 * e2), f.radius, f.center_gain)
     lv = (finite_or_zero(leader_vel[0]), finite_or_zero(leader_vel[1]),
           finite_or_zero(leader_vel[2]))
-    u0 = _axis(x, 0, leader_pos, lv, leader_acc, rep, coef, f)
-    u1 = _axis(x, 1, leader_pos, lv, leader_acc, rep, coef, f)
+    pull = formation_pull(x, i, leader_pos, lv, f)
+    u0 = _axis(x, 0, pull, lv, leader_acc, rep, f)
+    u1 = _axis(x, 1, pull, lv, leader_acc, rep, f)
     if f.kdim == 3:
-        return (u0, u1, _axis(x, 2, leader_pos, lv, leader_acc, rep, coef, f))
+        return (u0, u1, _axis(x, 2, pull, lv, leader_acc, rep, f))
     z_ref = leader_pos[2] + f.altitude_offset  # altitude hold at the leader's plus the offset
     return (u0, u1, c.kp * (z_ref - x[2]) + c.kd * (lv[2] - x[5]))
 
 
 @njit(cache=True, inline="always")
-def _axis(x, a, leader_pos, lv, leader_acc, rep, coef, f):
-    """Component ``a`` of eq. (27): centre force, repulsion, damping (and feed-forward)."""
-    u = (x[a] - leader_pos[a]) * coef + rep[a]
+def _axis(x, a, pull, lv, leader_acc, rep, f):
+    """Component ``a`` of eq. (27): the shape's pull, repulsion, damping (and feed-forward)."""
+    u = pull[a] + rep[a]
     if f.relative:
         return u + (-f.damping * (x[3 + a] - lv[a]) + finite_or_zero(leader_acc[a]))
     return u + -f.damping * x[3 + a]
 
 
 @njit(cache=True, inline="always")
-def radius_error(x, leader, f):
-    """d_ci - r [m] of a follower in state ``x`` from the leader's ``leader`` (both (>= 3,)),
-    in the formation plane."""
+def radius_error(x, i, leader, f):
+    """The formation error [m] of follower ``i`` in state ``x`` (12,), the leader in state
+    ``leader`` (12,), in the formation plane: d_ci - r on the ring, the distance to its
+    slot in the wedge."""
+    if f.wedge:
+        c = wedge_slot(i, (leader[0], leader[1], leader[2]), (leader[3], leader[4], leader[5]),
+                       f)
+    else:
+        c = (leader[0], leader[1], leader[2])
     d2 = 0.0
     for a in range(f.kdim):
-        e = x[a] - leader[a]
+        e = x[a] - c[a]
         d2 += e * e
-    return math.sqrt(d2) - f.radius
+    return math.sqrt(d2) if f.wedge else math.sqrt(d2) - f.radius

@@ -8,7 +8,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
-from ..formation.potentials import FormationParams
+from ..formation.potentials import FormationParams, formation_gains, radius_error
 
 Array = NDArray[np.float64]
 DENSE_LIMIT = 64
@@ -29,7 +29,8 @@ def min_pairwise_distance(pos: Array) -> float:
 
 
 def radius_errors(state: Array, prm: FormationParams) -> Array:
-    """d_ci - r for every follower (F,), in the formation plane, from true positions."""
-    k = 2 if prm.plane == "horizontal" else 3
-    d = np.linalg.norm(state[1:, :k] - state[0, :k], axis=1)
-    return d - prm.radius
+    """Each follower's formation error (F,) [m] (``formation.potentials.radius_error``: d_ci - r
+    on the ring, the distance to its slot in the wedge) from the swarm's true states (N, 12)."""
+    g = formation_gains(prm)
+    x = np.ascontiguousarray(state, dtype=float)
+    return np.array([radius_error(x[i], i, x[0], g) for i in range(1, len(x))])

@@ -11,6 +11,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from ..dynamics import POS
+from ..formation.potentials import formation_gains, wedge_slot
 from ..sim.result import Result
 
 DPI = 120
@@ -50,14 +51,22 @@ def _paths(ax, res: Result, label_prefix: str = "", alpha: float = 1.0) -> None:
 
 
 def trajectories(res: Result, path: Path) -> Path:
-    """Fig. 3-style map: paths, start/end markers, the formation circle at the end."""
+    """Fig. 3-style map: paths, start/end markers, the formation's shape at the end (the
+    ring, or the wedge's slots)."""
     fig, ax = plt.subplots(figsize=(6.4, 6.0))
     _paths(ax, res)
-    c = res.states[-1, 0, POS]
-    th = np.linspace(0.0, 2.0 * np.pi, 200)
-    r = res.scenario.formation.radius
-    ax.plot(c[0] + r * np.cos(th), c[1] + r * np.sin(th), ":", color="0.4",
-            label=f"r = {r:g} m at end")
+    f = res.scenario.formation
+    lead = res.states[-1, 0]
+    if f.law == "wedge":
+        g = formation_gains(f)
+        slots = np.array([wedge_slot(i, tuple(lead[0:3]), tuple(lead[3:6]), g)
+                          for i in range(1, res.scenario.followers + 1)])
+        ax.scatter(slots[:, 0], slots[:, 1], marker="x", color="0.4", s=40, zorder=4,
+                   label=f"wedge slots at end ({f.wedge_angle_deg:g} deg, {f.radius:g} m)")
+    else:
+        th = np.linspace(0.0, 2.0 * np.pi, 200)
+        ax.plot(lead[0] + f.radius * np.cos(th), lead[1] + f.radius * np.sin(th), ":",
+                color="0.4", label=f"r = {f.radius:g} m at end")
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
@@ -76,7 +85,7 @@ def formation(res: Result, path: Path) -> Path:
                 label=f"follower {i + 1}" if i < 8 else None)
     band = 0.05 * s.formation.radius
     a1.axhspan(-band, band, color="g", alpha=0.12, label="5 % of r")
-    a1.set_ylabel("d_ci - r [m]")
+    a1.set_ylabel("distance to slot [m]" if s.formation.law == "wedge" else "d_ci - r [m]")
     a1.legend(fontsize=7, ncol=3)
     a1.grid(alpha=0.3)
     a2.plot(res.times, res.separation, "k", lw=1.2, label="min follower separation")

@@ -14,7 +14,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from ..formation.potentials import min_ring_radius, ring_fits
+from ..formation.potentials import FormationParams, min_ring_radius, ring_fits
 from ..security.documents import DOMAIN_MAX
 from .model import Scenario
 from .rules import RULES, ScenarioError
@@ -155,6 +155,29 @@ def _build(values: Mapping[str, Any]) -> Scenario:
     return Scenario(**top)
 
 
+def _check_wedge(f: FormationParams) -> None:
+    """The wedge's closest slots are one pair (2 r sin a apart) and neighbours on an arm (r)."""
+    if f.radius < f.spacing:
+        raise ScenarioError(f"formation.radius: the wedge's slots are r apart on an arm: need "
+                            f"r >= spacing {f.spacing:g} m (got {f.radius:g})")
+    pair = 2.0 * f.radius * math.sin(math.radians(f.wedge_angle_deg))
+    if pair < f.spacing * (1.0 - 1e-12):
+        need = math.degrees(math.asin(min(1.0, f.spacing / (2.0 * f.radius))))
+        raise ScenarioError(f"formation.wedge_angle_deg: the first pair is 2 r sin(angle) = "
+                            f"{pair:.4g} m apart, need >= spacing {f.spacing:g} m: angle >= "
+                            f"{need:.4g} (got {f.wedge_angle_deg:g})")
+
+
+def _check_wedge_start(s: Scenario) -> None:
+    """A wedge start (slots initial.radius apart) must leave 1.2 L between the followers."""
+    i, f = s.initial, s.formation
+    gap = min(i.radius, 2.0 * i.radius * math.sin(math.radians(f.wedge_angle_deg)))
+    if s.followers > 1 and gap - 2.0 * i.jitter < 1.2 * f.spacing:
+        raise ScenarioError(f"initial.radius: a wedge start with slots {i.radius:g} m apart and "
+                            f"jitter {i.jitter:g} m leaves {gap - 2.0 * i.jitter:.4g} m between "
+                            f"followers, need >= 1.2 L = {1.2 * f.spacing:.4g} m")
+
+
 def check_consistency(s: Scenario) -> None:
     """Rules that involve more than one key."""
     _check_security(s)
@@ -187,19 +210,23 @@ def check_consistency(s: Scenario) -> None:
             f"(got {s.output.record_rate:g})"
         )
     f = s.formation
-    if f.plane == "horizontal" and not ring_fits(s.followers, f.radius, f.spacing):
+    if f.law == "wedge":
+        _check_wedge(f)
+    elif f.plane == "horizontal" and not ring_fits(s.followers, f.radius, f.spacing):
         raise ScenarioError(
             f"formation.radius: {s.followers} followers at spacing {f.spacing:g} m need "
             f"radius >= {min_ring_radius(s.followers, f.spacing):.4g} m (got {f.radius:g})"
         )
-    if f.plane == "3d" and s.followers > _sphere_capacity(f.radius, f.spacing):
+    if f.law == "ring" and f.plane == "3d" and s.followers > _sphere_capacity(f.radius, f.spacing):
         raise ScenarioError(
             f"followers: a sphere of radius {f.radius:g} m holds at most "
             f"{_sphere_capacity(f.radius, f.spacing)} followers at spacing {f.spacing:g} m "
             f"(got {s.followers})"
         )
     i = s.initial
-    if i.layout == "ring" and s.followers > 1:
+    if i.layout == "ring" and f.law == "wedge":
+        _check_wedge_start(s)
+    elif i.layout == "ring" and s.followers > 1:
         gap = 2.0 * i.radius * math.sin(math.pi / s.followers) - 2.0 * i.jitter
         if gap < 1.2 * f.spacing:
             need_r = (1.2 * f.spacing + 2.0 * i.jitter) / (2.0 * math.sin(math.pi / s.followers))

@@ -54,17 +54,19 @@ def leader_command(p, x, ref, a_des):
 
 
 @njit(cache=True)
-def follower_commands(p, state, lp, lv, la, rep, lost, hold, a_des):
-    """Rows 1.. of ``a_des``: eq. (27) for the followers in formation (``lp``/``lv``/``la``
-    (F, 3) what each knows of the leader, ``rep`` (F, 3) its summed repulsion), the failsafe
-    PD to the held point for those ``lost``."""
+def follower_commands(p, state, first_id, leader, rep, lost, hold, a_des):
+    """Rows 1.. of ``a_des``: eq. (27) for the followers in formation, the failsafe PD to the
+    held point for those ``lost``. Row i + 1 is follower ``first_id + i``; ``leader`` =
+    (position, velocity, acceleration), each (F, 3): what each follower knows of the leader;
+    ``rep`` (F, 3) each one's summed repulsion."""
+    lp, lv, la = leader
     for i in range(rep.shape[0]):
         x = state[i + 1]
         if lost[i]:
             u = failsafe_acceleration(x, row(hold, i), p.failsafe, p.cascade)
         else:
-            u = follower_acceleration(x, row(lp, i), row(lv, i), row(la, i), row(rep, i),
-                                      p.formation, p.cascade)
+            u = follower_acceleration(x, first_id + i, row(lp, i), row(lv, i), row(la, i),
+                                      row(rep, i), p.formation, p.cascade)
         store_row(a_des, i + 1, u)
 
 
@@ -92,9 +94,9 @@ class FollowerGuard:
 
 
 def follower_acceleration_of(p: OuterParams, fstate: Array, view: SwarmView,
-                             guard: FollowerGuard) -> Array:
-    """Desired accelerations (F, 3) of followers in states ``fstate`` (F, 12) given what the
-    transport's ``view`` says of the leader and the peers."""
+                             guard: FollowerGuard, first_id: int = 1) -> Array:
+    """Desired accelerations (F, 3) of followers ``first_id``.. in states ``fstate`` (F, 12)
+    given what the transport's ``view`` says of the leader and the peers."""
     f = fstate.shape[0]
     pos = np.ascontiguousarray(fstate[:, 0:3], dtype=float)
     peers = np.asarray(view.peer_position, dtype=float)
@@ -108,10 +110,9 @@ def follower_acceleration_of(p: OuterParams, fstate: Array, view: SwarmView,
     state[1:] = fstate
     a_des = np.empty((f + 1, 3))
     c = np.ascontiguousarray
-    follower_commands(p, state, c(view.leader_position, dtype=float),
-                      c(view.leader_velocity, dtype=float),
-                      c(view.leader_acceleration, dtype=float), rep, guard.lost, guard.hold_pos,
-                      a_des)
+    leader = (c(view.leader_position, dtype=float), c(view.leader_velocity, dtype=float),
+              c(view.leader_acceleration, dtype=float))
+    follower_commands(p, state, first_id, leader, rep, guard.lost, guard.hold_pos, a_des)
     return a_des[1:]
 
 

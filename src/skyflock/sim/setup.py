@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
 
 from ..dynamics.quadrotor import hover_state
+from ..formation.potentials import formation_gains, wedge_slot
 from ..scenarios.model import LeaderParams, Scenario
 from ..trajectories import Circle, Hover, Line, Semicircle, Trajectory, Waypoints
 
@@ -41,8 +43,7 @@ def initial_positions(s: Scenario, leader_start: np.ndarray) -> np.ndarray:
     out = np.empty((f + 1, 3))
     out[0] = leader_start
     if s.initial.layout == "ring":
-        ang = 2.0 * math.pi * np.arange(f) / f + math.pi / max(f, 1)
-        pts = leader_start[:2] + s.initial.radius * np.stack((np.cos(ang), np.sin(ang)), axis=1)
+        pts = _shape_points(s, leader_start)
         r = s.initial.jitter * np.sqrt(rng.uniform(size=f))
         a = rng.uniform(0.0, 2.0 * math.pi, size=f)
         pts += np.stack((r * np.cos(a), r * np.sin(a)), axis=1)
@@ -53,6 +54,18 @@ def initial_positions(s: Scenario, leader_start: np.ndarray) -> np.ndarray:
     if s.formation.plane == "3d":
         out[1:, 2] += rng.uniform(-s.initial.jitter, s.initial.jitter, size=f)
     return out
+
+
+def _shape_points(s: Scenario, leader_start: np.ndarray) -> np.ndarray:
+    """(F, 2): the formation's own shape at size initial.radius around the leader's start: a
+    ring of that radius, or the wedge with its slots that far apart."""
+    f = s.followers
+    if s.formation.law == "wedge":
+        g = formation_gains(dataclasses.replace(s.formation, radius=s.initial.radius))
+        c = (float(leader_start[0]), float(leader_start[1]), float(leader_start[2]))
+        return np.array([wedge_slot(i, c, (0.0, 0.0, 0.0), g)[:2] for i in range(1, f + 1)])
+    ang = 2.0 * math.pi * np.arange(f) / f + math.pi / max(f, 1)
+    return leader_start[:2] + s.initial.radius * np.stack((np.cos(ang), np.sin(ang)), axis=1)
 
 
 def _random_layout(s: Scenario, center: np.ndarray, z: float,

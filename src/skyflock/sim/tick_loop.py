@@ -135,7 +135,8 @@ def _outer_tick(p, ref, state, ib, ob):
     _follower_positions(state, ob.fpos)
     guard_update(p.outer.failsafe, ob.fpos, ob.age, ob.lost, ob.hold, ob.modes,
                  ob.totals[T_FAILSAFE:T_FAILSAFE + 1])
-    follower_commands(p.outer, state, ob.lp, ob.lv, ob.la, ob.rep, ob.lost, ob.hold, ob.a_des)
+    follower_commands(p.outer, state, 1, (ob.lp, ob.lv, ob.la), ob.rep, ob.lost, ob.hold,
+                      ob.a_des)
     set_acceleration(p.inner, state, ob.a_des, ob.yaw, ib.thrust, ib.euler_des)
 
 
@@ -149,7 +150,7 @@ def _record_before(p, n, t, ref_pos, sep, ib, ob, rec):
     rec.mode[n] = ob.modes
     rad = rec.rad
     for i in range(rad.shape[1]):
-        rad[n, i] = radius_error(state[i + 1], state[0], p.outer.formation)
+        rad[n, i] = radius_error(state[i + 1], i + 1, state[0], p.outer.formation)
     attitude_errors(state, ib.euler_des, n, rec.att)
     rec.sep[n] = sep
 

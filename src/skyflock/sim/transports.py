@@ -34,7 +34,7 @@ def make_transport(s: Scenario) -> Transport:
     config = FormationConfig(
         leader_id=0, radius=f.radius, spacing=f.spacing, center_gain=f.center_gain,
         repulsion_gain=f.repulsion_gain, damping=f.damping, damping_mode=f.damping_mode,
-        plane=f.plane, altitude_offset=f.altitude_offset, shape="ring",
+        plane=f.plane, altitude_offset=f.altitude_offset, shape=f.law,
     )
     return DdsTransport(s.vehicles, settings, config)
 
