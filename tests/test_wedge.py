@@ -71,9 +71,9 @@ def test_follower_at_its_slot_with_the_leader_velocity_feels_only_the_leader_acc
 
 def test_wedge_geometry_is_checked_on_loading() -> None:
     """Slots closer than the spacing are a one-line error naming the key and the bound."""
-    with pytest.raises(ScenarioError, match="formation.wedge_angle_deg: the first pair"):
+    with pytest.raises(ScenarioError, match=r"formation\.wedge_angle_deg: the first pair"):
         load("wedge-line", ["formation.wedge_angle_deg=10"])
-    with pytest.raises(ScenarioError, match="formation.radius: the wedge's slots"):
+    with pytest.raises(ScenarioError, match=r"formation\.radius: the wedge's slots"):
         load("wedge-line", ["formation.radius=1.5"])
 
 

@@ -149,7 +149,11 @@ def _run(args: argparse.Namespace) -> int:
             bar.close()
     metrics = write_outputs(res, out, plots=not args.no_plots)
     _print_summary(metrics, out)
-    return 0 if not metrics["exit_status"].startswith(("diverged", "ground")) else 1
+    status = metrics["exit_status"]
+    if status.startswith("stopped: control.rate_controller"):
+        print(f"skyflock: error: {status}", file=sys.stderr)
+        return 2
+    return 0 if not status.startswith(("diverged", "ground")) else 1
 
 
 def _agent(args: argparse.Namespace) -> int:

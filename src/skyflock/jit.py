@@ -16,6 +16,7 @@ from __future__ import annotations
 import hashlib
 import os
 import shutil
+import types
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -94,4 +95,33 @@ def njit(*args: Any, **kwargs: Any) -> Any:
     return compile_here(args[0]) if args and callable(args[0]) else compile_here
 
 
-__all__ = ["CACHE_DIR", "HAVE_NUMBA", "njit", "source_digest"]
+def typed_list(items: list[Any]) -> Any:
+    """A ``numba.typed.List`` of ``items`` (a plain list without Numba)."""
+    if not HAVE_NUMBA:
+        return list(items)
+    from numba.typed import List
+
+    return List(items)
+
+
+def recompiled(f: Any, replace: dict[str, Any], cache: Path) -> Any:
+    """A second compiled copy of the njit function ``f`` whose globals ``replace`` rebinds
+    (a law the copy calls instead of the one ``f`` calls), cached in its own folder."""
+    py = f.py_func
+    g = dict(py.__globals__)
+    g.update(replace)
+    copy = types.FunctionType(py.__code__, g, py.__name__, py.__defaults__, py.__closure__)
+    copy.__qualname__ = py.__qualname__
+    if not HAVE_NUMBA:
+        copy.py_func = copy  # type: ignore[attr-defined]  # as a Numba dispatcher has
+        return copy
+    config: Any = numba.config  # its settings are set at run time, from the environment
+    saved = config.CACHE_DIR
+    config.CACHE_DIR = str(cache)
+    try:
+        return numba.njit(cache=True, error_model="numpy")(copy)
+    finally:
+        config.CACHE_DIR = saved
+
+
+__all__ = ["CACHE_DIR", "HAVE_NUMBA", "njit", "recompiled", "source_digest", "typed_list"]

@@ -10,7 +10,7 @@ from .cascade import (
     rate_reference,
     thrust_attitude,
 )
-from .contracts import RateController
+from .contracts import RateLaw
 from .failsafe import FailsafeGains, failsafe_acceleration, failsafe_gains, guard_update
 from .l1 import (
     BaselineGains,
@@ -42,7 +42,7 @@ __all__ = [
     "L1RateController",
     "L1State",
     "Mode",
-    "RateController",
+    "RateLaw",
     "Role",
     "analyse",
     "attitude_error",

@@ -1,33 +1,47 @@
-"""Contracts of the control role.
+"""Contracts of the control role: what a rate controller is.
 
-Controllers are pure steps: ``update(state, measurement, reference, dt) ->
-(new_state, command)``. Their internal state is an explicit, inspectable
-object; nothing is hidden in attributes that change behind the caller.
+A rate controller (``control.rate_controller``: a built-in name or ``"package.module:Name"``)
+is an object with
+
+``Params``
+    a frozen dataclass: its parameters, each with a default; the scenario's ``[rate_params]``
+    table sets them by name (units in the field comments, as every skyflock parameter).
+``gains(params, vehicle, dt) -> G``
+    the record the law reads at every step: a ``NamedTuple`` of floats, ints, bools and
+    tuples of them (no arrays), from its parameters, the vehicle the controller knows
+    (``dynamics.QuadrotorParams``: mass, model inertia, ...) and the physics step dt [s].
+``initial(gains, rates) -> S``
+    one vehicle's controller state when it turns at ``rates`` [rad/s]: a ``NamedTuple`` of
+    floats and 3-tuples, everything the controller remembers (visible, nothing hidden).
+``update(gains, state, rates, rate_ref, applied, has_applied) -> (S, torque)``
+    one step of one vehicle at the physics rate, a pure function: ``rates`` the measured body
+    rates p, q, r and ``rate_ref`` their reference from the attitude loop [rad/s, body
+    frame]; ``applied`` the body torque [N m] the rotors really produced at the last step
+    (after allocation and motor saturation; meaningful when ``has_applied``), for
+    anti-windup; returns the new state and the body torque to ask for [N m] (3-tuples
+    throughout, ``skyflock.vec3``). Numba-compilable (``skyflock.jit.njit``, or plain code
+    Numba can compile): it is compiled into the simulation loop.
+
+The built-in laws are written against it: ``control.l1.L1Law``, ``control.l1.BaselineLaw``,
+``control.pid.PidLaw``.
 """
 
 from __future__ import annotations
 
-from typing import Protocol, TypeVar
+from typing import Any, Protocol, runtime_checkable
 
-import numpy as np
-from numpy.typing import NDArray
-
-Array = NDArray[np.float64]
-S = TypeVar("S")
+from ..dynamics.params import QuadrotorParams
 
 
-class RateController(Protocol[S]):
-    """Body-rate loop: rate reference (N, 3) [rad/s] -> torque (N, 3) [N m]."""
+@runtime_checkable
+class RateLaw(Protocol):
+    """A body-rate controller: rate reference -> torque, per vehicle (see the module)."""
 
-    name: str
+    Params: type
 
-    def initial_state(self, rates: Array) -> S:
-        """Controller state for vehicles currently turning at ``rates`` (N, 3)."""
-        ...
+    def gains(self, params: Any, vehicle: QuadrotorParams, dt: float) -> tuple: ...
 
-    def update(
-        self, state: S, rates: Array, rate_ref: Array, dt: float, applied: Array | None = None
-    ) -> tuple[S, Array]:
-        """Advance by dt [s] given measured rates, reference and the torque the
-        rotors really applied since the last step; return (state, torque)."""
-        ...
+    def initial(self, gains: Any, rates: tuple[float, float, float]) -> tuple: ...
+
+    def update(self, gains: Any, state: Any, rates: Any, rate_ref: Any, applied: Any,
+               has_applied: bool) -> tuple: ...

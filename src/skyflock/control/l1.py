@@ -54,6 +54,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.linalg import expm, solve_continuous_lyapunov
 
+from ..dynamics.params import QuadrotorParams
 from ..jit import njit
 from ..vec3 import Vec3, add, dot, mul, scale, store, sub, vec
 from .projection import clip_to_ball, project
@@ -344,3 +345,57 @@ class BaselineRateController:
             tau[v] = baseline_update(self.gains, tuple(rates[v]), tuple(rate_ref[v]))
         return state, tau
 
+
+
+class L1Law:
+    """The L1 rate controller as a ``control.contracts.RateLaw``."""
+
+    Params = L1Params
+
+    @staticmethod
+    def gains(params: L1Params, vehicle: QuadrotorParams, dt: float) -> L1Gains:
+        return l1_gains(design(params, vehicle.inertia, dt))
+
+    @staticmethod
+    def initial(gains: L1Gains, rates: Vec3) -> L1Vehicle:
+        z = (0.0, 0.0, 0.0)
+        return L1Vehicle(rates, z, z, z, z, z)
+
+    update = staticmethod(l1_update)
+
+
+class BaselineVehicle(NamedTuple):
+    """The baseline remembers nothing; the last torque asked for is kept for a uniform
+    contract."""
+
+    tau: Vec3  # [N m]
+
+
+@njit(cache=True, inline="always")
+def baseline_step(g, s, rates, rate_ref, applied, has_applied):
+    """:func:`baseline_update` in the ``RateLaw`` form."""
+    tau = baseline_update(g, rates, rate_ref)
+    return BaselineVehicle(tau), tau
+
+
+@dataclass(frozen=True)
+class BaselineParams:
+    """The baseline's reference pole (the L1 reference model's: l1.reference_pole)."""
+
+    reference_pole: float = 100.0  # a [1/s]
+
+
+class BaselineLaw:
+    """The non-adaptive baseline as a ``control.contracts.RateLaw``."""
+
+    Params = BaselineParams
+
+    @staticmethod
+    def gains(params: BaselineParams, vehicle: QuadrotorParams, dt: float) -> BaselineGains:
+        return baseline_gains(params.reference_pole, vehicle.inertia, vehicle.drag_rotational)
+
+    @staticmethod
+    def initial(gains: BaselineGains, rates: Vec3) -> BaselineVehicle:
+        return BaselineVehicle((0.0, 0.0, 0.0))
+
+    update = staticmethod(baseline_step)

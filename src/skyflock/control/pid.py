@@ -31,6 +31,7 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
+from ..dynamics.params import QuadrotorParams
 from ..jit import njit
 from ..vec3 import Vec3
 
@@ -130,3 +131,20 @@ def pid_update(g, s, rates, rate_ref, applied, has_applied):
     t2, i2, a2 = _axis(g, s, 2, rates, rate_ref, applied, has_applied)
     tau = (t0, t1, t2)
     return PidVehicle((i0, i1, i2), (a0, a1, a2), rates, tau), tau
+
+
+class PidLaw:
+    """The PID rate controller as a ``control.contracts.RateLaw``."""
+
+    Params = PidParams
+
+    @staticmethod
+    def gains(params: PidParams, vehicle: QuadrotorParams, dt: float) -> PidGains:
+        return pid_gains(params, vehicle.inertia, dt)
+
+    @staticmethod
+    def initial(gains: PidGains, rates: Vec3) -> PidVehicle:
+        z = (0.0, 0.0, 0.0)
+        return PidVehicle(z, z, rates, z)
+
+    update = staticmethod(pid_update)

@@ -14,6 +14,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
+from ..control.plugins import PluginError, is_spec, rate_law
 from ..formation.potentials import FormationParams, min_ring_radius, ring_fits
 from ..security.documents import DOMAIN_MAX
 from .model import Scenario
@@ -95,6 +96,11 @@ def from_dict(doc: Mapping[str, Any], overrides: Iterable[str] = ()) -> Scenario
     flat = _flatten(doc)
     for item in overrides:
         key, value = parse_override(item)
+        if key.startswith("rate_params."):  # one entry of the user law's free table
+            table = dict(flat.get("rate_params", {}))
+            table[key.split(".", 1)[1]] = value
+            flat["rate_params"] = table
+            continue
         if key not in RULES:
             raise ScenarioError(_unknown(key))
         flat[key] = value
@@ -111,7 +117,11 @@ def from_dict(doc: Mapping[str, Any], overrides: Iterable[str] = ()) -> Scenario
 def _flatten(doc: Mapping[str, Any]) -> dict[str, Any]:
     flat: dict[str, Any] = {}
     for key, value in doc.items():
-        if key in SECTIONS:
+        if key == "rate_params":  # a user law's own table: its Params checks the keys
+            if not isinstance(value, Mapping):
+                raise ScenarioError("rate_params: must be a table ([rate_params])")
+            flat[key] = dict(value)
+        elif key in SECTIONS:
             if not isinstance(value, Mapping):
                 raise ScenarioError(f"{key}: must be a table ([{key}])")
             for sub, v in value.items():
@@ -209,6 +219,15 @@ def check_consistency(s: Scenario) -> None:
             f"output.record_rate: must be <= physics.rate ({s.physics.rate:g} Hz) "
             f"(got {s.output.record_rate:g})"
         )
+    if is_spec(s.control.rate_controller):
+        try:
+            rate_law(s.control.rate_controller, dict(s.rate_params), s.vehicle,
+                     1.0 / s.physics.rate)
+        except PluginError as exc:
+            raise ScenarioError(str(exc)) from None
+    elif s.rate_params:
+        raise ScenarioError(f"rate_params: only a user rate controller takes it (control."
+                            f"rate_controller is {s.control.rate_controller!r})")
     f = s.formation
     if f.law == "wedge":
         _check_wedge(f)

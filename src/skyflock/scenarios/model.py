@@ -27,7 +27,9 @@ class PhysicsParams:
 
 @dataclass(frozen=True)
 class ControlParams(CascadeParams):
-    rate_controller: str = "l1"  # "l1" (paper), "baseline" (non-adaptive) or "pid" (PX4 form)
+    # "l1" (paper), "baseline" (non-adaptive), "pid" (PX4 form) or a user's law,
+    # "package.module:Name" (control/contracts.py), with its parameters in [rate_params]
+    rate_controller: str = "l1"
     outer_rate: float = 100.0  # position loop / formation law rate [Hz]
 
 
@@ -124,6 +126,7 @@ class Scenario:
     control: ControlParams = field(default_factory=ControlParams)
     l1: L1Params = field(default_factory=L1Params)
     pid: PidParams = field(default_factory=PidParams)
+    rate_params: tuple[tuple[str, Any], ...] = ()  # a user rate controller's [rate_params]
     formation: FormationParams = field(default_factory=FormationParams)
     leader: LeaderParams = field(default_factory=LeaderParams)
     initial: InitialParams = field(default_factory=InitialParams)
@@ -142,7 +145,9 @@ class Scenario:
 
     def to_dict(self) -> dict[str, Any]:
         """Nested plain dict with the TOML names (tuples become lists, inf becomes "inf")."""
-        return _plain(asdict(self))
+        d = _plain(asdict(self))
+        d["rate_params"] = {k: _plain(v) for k, v in self.rate_params}
+        return d
 
 
 def _plain(v: Any) -> Any:

@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass
 from itertools import pairwise
 from typing import Any
 
 INF = math.inf
+LAW_SPEC = re.compile(r"^[A-Za-z_][\w.]*:[A-Za-z_]\w*$")  # "package.module:Name"
 
 
 class ScenarioError(ValueError):
@@ -109,6 +111,46 @@ class Vec3:
         if not _numbers(v, 3, self.bound):
             raise ScenarioError(f"{key}: must be {self.describe()} (got {v!r:.80})")
         return (float(v[0]), float(v[1]), float(v[2]))
+
+
+@dataclass(frozen=True)
+class LawName:
+    """A built-in law's name, or a user's as "package.module:Name"."""
+
+    builtins: tuple[str, ...]
+
+    def describe(self) -> str:
+        names = ", ".join(repr(c) for c in self.builtins)
+        return f"one of {names} or 'package.module:Name'"
+
+    def check(self, key: str, v: Any) -> str:
+        if not isinstance(v, str) or not (v in self.builtins or LAW_SPEC.match(v)):
+            raise ScenarioError(f"{key}: must be {self.describe()} (got {v!r:.80})")
+        return v
+
+
+@dataclass(frozen=True)
+class FreeTable:
+    """A table of a user law's parameters: names to numbers, booleans, strings or lists of
+    numbers; the law's own Params checks them."""
+
+    def describe(self) -> str:
+        return "a table of names to numbers, booleans, strings or lists of numbers"
+
+    def check(self, key: str, v: Any) -> tuple[tuple[str, Any], ...]:
+        items = v.items() if isinstance(v, dict) else v
+        try:
+            pairs = tuple((str(k), x) for k, x in items)
+        except (TypeError, ValueError):
+            raise ScenarioError(f"{key}: must be {self.describe()} (got {v!r:.80})") from None
+        for k, x in pairs:
+            ok = isinstance(x, (bool, int, float, str)) or (
+                isinstance(x, (list, tuple)) and all(
+                    isinstance(e, (int, float)) and not isinstance(e, bool) for e in x))
+            if not ok:
+                raise ScenarioError(f"{key}.{k}: must be a number, boolean, string or list of "
+                                    f"numbers (got {x!r:.80})")
+        return tuple(sorted(pairs))
 
 
 @dataclass(frozen=True)
@@ -226,7 +268,8 @@ RULES: dict[str, Any] = {
     # [physics]
     "physics.rate": Num(100.0, 100_000.0),
     # [control]
-    "control.rate_controller": Choice(("l1", "baseline", "pid")),
+    "control.rate_controller": LawName(("l1", "baseline", "pid")),
+    "rate_params": FreeTable(),
     "control.outer_rate": Num(1.0, 10_000.0),
     "control.kp": Num(0.0, 1e4, lo_open=True),
     "control.kd": Num(0.0, 1e4, lo_open=True),

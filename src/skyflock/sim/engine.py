@@ -38,12 +38,14 @@ from ..control.modes import Mode
 from ..dynamics import EULER, POS, RATES, VEL
 from ..scenarios.model import Scenario
 from ..trajectories import Trajectory
-from .inner_loop import InnerBuffers, inner_buffers, inner_params
+from .inner_loop import F_BAD_TORQUE, InnerBuffers, inner_buffers, inner_params
 from .neighbours import Grid, repulsion_per_receiver
 from .outer_loop import outer_params
+from .plugins import loops_for
 from .result import Result, close_transport, comm_summary
 from .setup import build_trajectory, initial_state, step_counts
 from .tick_loop import (
+    BAD_TORQUE,
     COMPLETED,
     DIVERGED,
     S_REC,
@@ -57,7 +59,6 @@ from .tick_loop import (
     OuterBuffers,
     Records,
     TickParams,
-    run_ticks,
 )
 from .transports import make_transport
 
@@ -148,6 +149,12 @@ def _tick_params(s: Scenario, transport: Transport) -> TickParams:
                       silent_end=float(silent[1]))
 
 
+def _bad_torque(s: Scenario, ib: InnerBuffers, t: float) -> str:
+    v = int(ib.flags[F_BAD_TORQUE]) - 1
+    return (f"stopped: control.rate_controller {s.control.rate_controller!r} gave a "
+            f"non-finite torque for vehicle {v} at t={t:.3f} s")
+
+
 def _result(s: Scenario, ib: InnerBuffers, ob: OuterBuffers, rec: Records, stats: dict,
             exit_status: str, t_wall: float) -> Result:
     q = s.vehicle
@@ -178,6 +185,7 @@ def simulate(s: Scenario, transport: Transport | None = None,
     ib, ob = inner_buffers(s, initial_state(s, traj)), _outer_buffers(s)
     rec = _records(0, s.vehicles, s.followers)
     ideal = isinstance(transport, IdealTransport)
+    loops = loops_for(s)
     chunk = max(1, CHUNK_VEHICLE_STEPS // (s.vehicles * p.outer_div)) if ideal else 1
     exit_status = "completed"
     try:
@@ -188,10 +196,13 @@ def simulate(s: Scenario, transport: Transport | None = None,
             refs = _references(traj, k, chunk, p.outer_div, p.steps, dt)
             rec = _reserve(rec, min(n_rec, int(ob.step[S_REC]) + chunk * p.outer_div
                                     // p.rec_div + 2), n_rec)
-            status = run_ticks(p, refs, chunk, not ideal, ib, ob, rec)
+            status = loops.run_ticks(p, refs, chunk, not ideal, ib, ob, rec)
             if progress is not None and ob.step[S_REC] > 0:
                 progress(float(rec.t[ob.step[S_REC] - 1]))
             if status == COMPLETED:
+                break
+            if status == BAD_TORQUE:
+                exit_status = _bad_torque(s, ib, ob.step[S_STEP] * dt)
                 break
             if status == DIVERGED:
                 t_end = ob.step[S_STEP] * dt

@@ -12,7 +12,7 @@ tests); the whole-swarm simulation calls :func:`inner_steps` from its compiled t
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -42,14 +42,29 @@ from ..control.l1 import (
     true_sigma,
 )
 from ..control.pid import PidGains, PidState, PidVehicle, pid_gains, pid_initial_state, pid_update
+from ..control.plugins import is_spec, rate_law
 from ..dynamics.quadrotor import EULER, RATES, QuadrotorModel, derivative, mix, model, rk4_step
-from ..jit import njit
+from ..jit import njit, typed_list
 from ..scenarios.model import Scenario
 from ..vec3 import ZERO, Vec3, add, dot, row, store, store_row, sub, vec
 
 Array = NDArray[np.float64]
-RATE_L1, RATE_BASELINE, RATE_PID = 0, 1, 2
+RATE_L1, RATE_BASELINE, RATE_PID, RATE_USER = 0, 1, 2, 3
 RATE_LAWS = {"l1": RATE_L1, "baseline": RATE_BASELINE, "pid": RATE_PID}
+F_APPLIED, F_SIGMA_PREV, F_BAD_TORQUE = range(3)  # the flags: see InnerBuffers
+
+
+class NoUserLaw(NamedTuple):
+    """The gains and the state of a run without a user rate controller."""
+
+    unused: float
+
+
+@njit(cache=True, inline="always")
+def user_rate_update(g, s, rates, rate_ref, applied, has_applied):
+    """Stands for a user's ``RateLaw.update`` in this module's loop (never called there); the
+    loop compiled for a user law (``sim/plugins.py``) has the law's update in its place."""
+    return s, (0.0, 0.0, 0.0)
 
 
 class InnerParams(NamedTuple):
@@ -60,7 +75,8 @@ class InnerParams(NamedTuple):
     l1: L1Gains  # L1 design (its omega = I_M^-1 also defines sigma(t) for the baseline)
     baseline: BaselineGains  # the non-adaptive rate loop
     pid: PidGains  # the PID rate loop
-    rate_law: int  # the rate controller: RATE_L1, RATE_BASELINE or RATE_PID
+    user: tuple  # a user rate controller's gains (NoUserLaw without one)
+    rate_law: int  # the rate controller: RATE_L1, RATE_BASELINE, RATE_PID or RATE_USER
     use_l1: bool  # rate_law == RATE_L1 (the L1 diagnostics are recorded)
     disturbance: Vec3  # unmodelled body torque added to the rotors' [N m]
     dt: float  # physics step [s]
@@ -75,23 +91,35 @@ class InnerBuffers(NamedTuple):
     euler_des: Array  # (N, 3) desired attitude [rad]
     ctrl: L1State  # the L1 state (unused by the others, whose x_tilde stays 0)
     pid: PidState  # the PID state (unused by the others)
+    user: Any  # numba.typed.List of a user rate controller's per-vehicle states
     applied: Array  # (N, 3) torque the rotors produced at the last step [N m]
     sigma_prev: Array  # (N, 3) true sigma(t) at the last step [rad/s^2]
-    flags: NDArray[np.int64]  # (2,) [a step has run (applied is valid), sigma_prev is valid]
+    flags: NDArray[np.int64]  # (3,) a step has run (applied is valid), sigma_prev is valid,
+    #                           1 + the vehicle whose user rate law gave a non-finite torque
     first_x_tilde: Array  # (N, 3) prediction error at the first step of a call [rad/s]
     first_theta: Array  # (N, 3) thetahat before the first step's update
     first_sigma_hat: Array  # (N, 3) sigmahat before the first step's update
     first_sigma: Array  # (N, 3) true sigma(t) at the first step
 
 
+def user_law(s: Scenario) -> tuple[Any, Any]:
+    """(law, gains) of the scenario's user rate controller, or (None, NoUserLaw)."""
+    if not is_spec(s.control.rate_controller):
+        return None, NoUserLaw(0.0)
+    return rate_law(s.control.rate_controller, dict(s.rate_params), s.vehicle,
+                    1.0 / s.physics.rate)
+
+
 def inner_params(s: Scenario) -> InnerParams:
     q = s.vehicle
     dt = 1.0 / s.physics.rate
+    law, user = user_law(s)
     return InnerParams(
         quad=model(q), cascade=cascade_gains(s.control),
         l1=l1_gains(design(s.l1, q.inertia, dt)),
         baseline=baseline_gains(s.l1.reference_pole, q.inertia, q.drag_rotational),
-        pid=pid_gains(s.pid, q.inertia, dt), rate_law=RATE_LAWS[s.control.rate_controller],
+        pid=pid_gains(s.pid, q.inertia, dt), user=user,
+        rate_law=RATE_USER if law is not None else RATE_LAWS[s.control.rate_controller],
         use_l1=s.control.rate_controller == "l1",
         disturbance=tuple(float(t) for t in s.uncertainty.torque), dt=dt,  # type: ignore[arg-type]
     )
@@ -106,10 +134,20 @@ def inner_buffers(s: Scenario, state: Array) -> InnerBuffers:
             s.vehicle.inertia * (1.0 + s.uncertainty.inertia), (n, 1)),
         thrust=np.full(n, s.vehicle.hover_thrust), euler_des=np.array(state[:, EULER]),
         ctrl=initial_state(state[:, RATES]), pid=pid_initial_state(state[:, RATES]),
-        applied=z.copy(), sigma_prev=z.copy(),
-        flags=np.zeros(2, dtype=np.int64), first_x_tilde=z.copy(), first_theta=z.copy(),
+        applied=z.copy(), sigma_prev=z.copy(), user=_user_states(s, state),
+        flags=np.zeros(3, dtype=np.int64), first_x_tilde=z.copy(), first_theta=z.copy(),
         first_sigma_hat=z.copy(), first_sigma=z.copy(),
     )
+
+
+def _user_states(s: Scenario, state: Array) -> Any:
+    """Each vehicle's user rate controller state, in a ``numba.typed.List`` (without a user
+    law: one unused float, which types the loop's never-taken branch)."""
+    law, gains = user_law(s)
+    if law is None:
+        return np.zeros(1)
+    return typed_list([law.initial(gains, (float(r[9]), float(r[10]), float(r[11])))
+                       for r in state])
 
 
 @njit(cache=True, inline="always")
@@ -166,12 +204,13 @@ def inner_steps(p, b, n_steps, advance_last):
     applied, sigma_prev, flags = b.applied, b.sigma_prev, b.flags
     x_hat, theta, sigma, u, x_tilde, tau_l1 = b.ctrl
     integral, accel, rate_prev, tau_pid = b.pid
+    user = b.user
     first_xt, first_th, first_sh, first_sg = (b.first_x_tilde, b.first_theta,
                                               b.first_sigma_hat, b.first_sigma)
     k1, work = np.empty(12), np.empty((4, 12))  # scratch of the laws, aliasing no input
     pe_max = sig_max = sig_rate_max = 0.0
     for step in range(n_steps):
-        first, has_applied = step == 0, flags[0] != 0
+        first, has_applied = step == 0, flags[F_APPLIED] != 0
         for v in range(state.shape[0]):
             x, applied_v = state[v], row(applied, v)
             rates, rr = row(state, v, 9), rate_reference(x, row(euler_des, v), p.cascade)
@@ -187,6 +226,13 @@ def inner_steps(p, b, n_steps, advance_last):
                 pc, tau = pid_update(p.pid, _read_pid(integral, accel, rate_prev, tau_pid, v),
                                      rates, rr, applied_v, has_applied)
                 _write_pid(integral, accel, rate_prev, tau_pid, v, pc)
+            elif p.rate_law == RATE_USER:
+                us, tau = user_rate_update(p.user, user[v], rates, rr, applied_v, has_applied)
+                user[v] = us
+                if not (math.isfinite(tau[0]) and math.isfinite(tau[1])
+                        and math.isfinite(tau[2])):
+                    flags[F_BAD_TORQUE] = v + 1  # stop here: the run says which and when
+                    return pe_max, sig_max, sig_rate_max
             else:
                 tau = baseline_update(p.baseline, rates, rr)
             if first:  # the baseline and PID have no predictor: x~ = 0 (L1: this step's)
@@ -199,12 +245,12 @@ def inner_steps(p, b, n_steps, advance_last):
             torque, iv = add(applied_v, p.disturbance), row(inertia, v)
             derivative(x, thr, torque, om, iv, p.quad, k1)
             sn, dn = _sigma_terms(p.l1, k1, applied_v, sigma_prev, v, first,
-                                  flags[1] != 0 or not first, first_sg)
+                                  flags[F_SIGMA_PREV] != 0 or not first, first_sg)
             sig_max, sig_rate_max = max(sig_max, sn), max(sig_rate_max, dn)
             if advance_last or step < n_steps - 1:
                 rk4_step(x, k1, thr, torque, om, iv, p.quad, p.dt, work)
-        flags[0] = 1
-        flags[1] = 1
+        flags[F_APPLIED] = 1
+        flags[F_SIGMA_PREV] = 1
     return pe_max, sig_max, sig_rate_max
 
 
@@ -254,7 +300,10 @@ class InnerLoop:
     def __init__(self, s: Scenario, state: Array) -> None:
         self.s = s
         self.dt = 1.0 / s.physics.rate
+        from .plugins import loops_for  # the loops module builds on this one
+
         self.params = inner_params(s)
+        self._steps = loops_for(s).inner_steps
         self._design = design(s.l1, s.vehicle.inertia, self.dt)
         self.buffers = inner_buffers(s, state)
         self.yaw = np.full(state.shape[0], math.radians(s.leader.yaw_deg))
@@ -301,7 +350,7 @@ class InnerLoop:
         ``advance_last``); returns the new state and the steps' diagnostics."""
         b = self.buffers
         b.state[:] = state
-        pe, smax, srate = inner_steps(self.params, b, n, advance_last)
+        pe, smax, srate = self._steps(self.params, b, n, advance_last)
         info = StepInfo(b.first_x_tilde.copy(), b.first_theta.copy(), b.first_sigma_hat.copy(),
                         b.first_sigma.copy(), pe, smax, srate)
         return b.state.copy(), info

@@ -21,6 +21,7 @@ from ..control.failsafe import guard_update
 from ..formation.potentials import radius_error
 from ..jit import njit
 from .inner_loop import (
+    F_BAD_TORQUE,
     InnerParams,
     attitude_errors,
     inner_steps,
@@ -31,7 +32,7 @@ from .neighbours import min_distance, repulsion
 from .outer_loop import OuterParams, follower_commands, leader_command
 
 Array = NDArray[np.float64]
-PAUSED, COMPLETED, DIVERGED = 0, 1, 2
+PAUSED, COMPLETED, DIVERGED, BAD_TORQUE = 0, 1, 2, 3
 POSITION_LIMIT = 1e5  # [m] beyond this a run is declared diverged
 
 
@@ -187,7 +188,8 @@ def run_ticks(p, refs, max_ticks, external, ib, ob, rec):
     (max_ticks, 9): the leader's reference at each); return the status.
 
     PAUSED: stopped before the next tick (its view comes from outside, or the chunk is
-    full); COMPLETED: the last step was recorded; DIVERGED. ``external``: lp/lv/la/age/rep
+    full); COMPLETED: the last step was recorded; DIVERGED; BAD_TORQUE: a user rate law
+    gave a non-finite torque (``ib.flags``: which vehicle). ``external``: lp/lv/la/age/rep
     of ``ob`` hold a transport's view for the first tick.
     """
     dt, nf = p.inner.dt, ib.state.shape[0] - 1
@@ -219,6 +221,8 @@ def run_ticks(p, refs, max_ticks, external, ib, ob, rec):
             _record_before(p, n, t, ref_pos, sep if nf > 1 else math.inf, ib, ob, rec)
         pe, smax, srate = inner_steps(p.inner, ib, 1 if last else nxt_k - k, not last)
         _totals(ob, pe, smax, srate)
+        if ib.flags[F_BAD_TORQUE] != 0:
+            return BAD_TORQUE
         if record:
             _record_after(p, n, ib, rec)
             ob.step[S_REC] = n + 1

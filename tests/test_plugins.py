@@ -1,0 +1,157 @@
+"""User rate controllers named in a scenario ("package.module:Name", the RateLaw contract)."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from skyflock.control.contracts import RateLaw
+from skyflock.control.plugins import BUILTIN_RATE_LAWS
+from skyflock.scenarios import ScenarioError, load
+from skyflock.sim.engine import simulate
+
+ROOT = Path(__file__).resolve().parents[1]
+FAST = ["duration=3", "transport='ideal'", "compare=[]"]
+
+
+def _cli(*args: str, cwd: Path = ROOT, path: str = "") -> subprocess.CompletedProcess:
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in (path, str(ROOT)) if p))
+    return subprocess.run([sys.executable, "-m", "skyflock", *args], cwd=cwd, env=env,
+                          capture_output=True, text=True, timeout=600)
+
+
+def test_builtin_laws_are_rate_laws() -> None:
+    """L1, the baseline and PID are written against the RateLaw contract."""
+    for law in BUILTIN_RATE_LAWS.values():
+        assert isinstance(law(), RateLaw)
+        assert callable(law.update) and hasattr(law, "Params")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name,spec", [("l1", "skyflock.control.l1:L1Law"),
+                                       ("pid", "skyflock.control.pid:PidLaw")])
+def test_a_builtin_named_as_a_user_law_flies_the_same_run(name: str, spec: str) -> None:
+    """A built-in law through the user-law path (its update compiled into copies of the
+    loops) gives the built-in path's states exactly."""
+    a = simulate(load("paper-fig8", [*FAST, f"control.rate_controller='{name}'"]))
+    b = simulate(load("paper-fig8", [*FAST, f"control.rate_controller='{spec}'"]))
+    assert a.exit_status == b.exit_status == "completed"
+    assert np.array_equal(a.states, b.states)
+
+
+@pytest.mark.slow
+def test_example_rate_controller_through_the_cli(tmp_path: Path) -> None:
+    """examples/rates.py:NdiRate flies paper-fig3 from `skyflock run`, its [rate_params]
+    set with --set, and the formation converges."""
+    out = tmp_path / "o"
+    p = _cli("run", "paper-fig3", "--out", str(out), "--no-plots", "--set", "duration=10",
+             "--set", "control.rate_controller=examples.rates:NdiRate",
+             "--set", "rate_params.bandwidth=60")
+    assert p.returncode == 0, p.stderr
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["converged"] and m["exit_status"] == "completed"
+    assert m["scenario"]["control"]["rate_controller"] == "examples.rates:NdiRate"
+    assert m["scenario"]["rate_params"] == {"bandwidth": 60}
+
+
+@pytest.mark.slow
+def test_example_rate_controller_in_agents(tmp_path: Path) -> None:
+    """The same user law flies one process per vehicle (`skyflock launch`)."""
+    out = tmp_path / "l"
+    p = _cli("launch", "paper-fig3", "--out", str(out), "--no-plots", "--set", "duration=5",
+             "--set", "control.rate_controller=examples.rates:NdiRate",
+             "--set", f"dds.domain_id={90 + os.getpid() % 50}")
+    assert p.returncode == 0, p.stderr
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["exit_status"] == "completed"
+    assert m["formation_radius_error_final"] < 0.5
+
+
+BAD_LAWS = {
+    "nomethods": "class Law:\n    Params = None\n",
+    "noparams": textwrap.dedent("""
+        class Law:
+            Params = dict
+            gains = initial = update = staticmethod(lambda *a: None)
+        """),
+}
+
+
+@pytest.mark.parametrize("spec,overrides,message", [
+    ("nosuchpkg.rates:X", [], "cannot import 'nosuchpkg.rates'"),
+    ("examples.rates:Nothing", [], "module 'examples.rates' has no 'Nothing'"),
+    ("examples.rates:NdiRate", ["rate_params.gain=3"], "rate_params.gain: unknown key"),
+    ("badlaws_nomethods:Law", [], "lacks the RateLaw method(s) gains, initial, update"),
+    ("badlaws_noparams:Law", [], "Params must be a dataclass"),
+    ("not a spec", [], "control.rate_controller: must be one of"),
+])
+def test_a_bad_user_law_is_one_line_exit_2(tmp_path: Path, spec, overrides, message) -> None:
+    """A law that cannot be imported or lacks the contract stops before the run: one line,
+    exit 2, naming the law."""
+    for name, text in BAD_LAWS.items():
+        (tmp_path / f"badlaws_{name}.py").write_text(text)
+    args = ["run", "paper-fig3", "--out", str(tmp_path / "o"), "--set",
+            f"control.rate_controller={spec!r}"]
+    for o in overrides:
+        args += ["--set", o]
+    p = _cli(*args, path=str(tmp_path))
+    assert p.returncode == 2, p.stdout + p.stderr
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1 and message in lines[0], p.stderr
+
+
+NAN_LAW = textwrap.dedent("""
+    from dataclasses import dataclass
+    from typing import NamedTuple
+    from skyflock.jit import njit
+
+    @dataclass(frozen=True)
+    class P:
+        after: float = 100  # steps before it fails
+
+    class G(NamedTuple):
+        after: float
+
+    class S(NamedTuple):
+        steps: float
+
+    @njit(cache=True)
+    def update(g, s, rates, rate_ref, applied, has_applied):
+        bad = s.steps >= g.after
+        t = float("nan") if bad else 0.0
+        return S(s.steps + 1.0), (t, 0.0, 0.0)
+
+    class Law:
+        Params = P
+        gains = staticmethod(lambda p, vehicle, dt: G(float(p.after)))
+        initial = staticmethod(lambda g, rates: S(0.0))
+        update = staticmethod(update)
+    """)
+
+
+@pytest.mark.slow
+def test_a_law_that_returns_nan_stops_the_run_and_keeps_its_records(tmp_path: Path) -> None:
+    """A NaN torque mid-flight stops the run: one line naming the law, the vehicle and the
+    time, exit 2, and metrics.json and the time series up to then are written."""
+    (tmp_path / "nanlaw.py").write_text(NAN_LAW)
+    out = tmp_path / "o"
+    p = _cli("run", "paper-fig3", "--out", str(out), "--no-plots", "--set", "duration=5",
+             "--set", "control.rate_controller='nanlaw:Law'", path=str(tmp_path))
+    assert p.returncode == 2, p.stdout + p.stderr
+    assert "control.rate_controller 'nanlaw:Law' gave a non-finite torque" in p.stderr
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["exit_status"].startswith("stopped: control.rate_controller 'nanlaw:Law'")
+    assert (out / "timeseries.csv").stat().st_size > 0
+
+
+def test_rate_params_need_a_user_law() -> None:
+    """[rate_params] with a built-in controller is refused in one line."""
+    with pytest.raises(ScenarioError, match="rate_params: only a user rate controller"):
+        load("paper-fig3", ["rate_params.bandwidth=3"])
