@@ -76,6 +76,27 @@ def test_example_rate_controller_in_agents(tmp_path: Path) -> None:
 
 BAD_LAWS = {
     "nomethods": "class Law:\n    Params = None\n",
+    "numpyobj": textwrap.dedent("""
+        from dataclasses import dataclass
+        from typing import NamedTuple
+
+        @dataclass(frozen=True)
+        class P:
+            k: float = 1.0
+
+        class G(NamedTuple):
+            k: float
+
+        class Law:
+            Params = P
+            gains = staticmethod(lambda p, vehicle, dt: G(p.k))
+            initial = staticmethod(lambda g, rates: ())
+
+            @staticmethod
+            def update(g, s, rates, rate_ref, applied, has_applied):
+                import fractions  # nothing Numba can compile
+                return s, tuple(float(fractions.Fraction(0)) for _ in range(3))
+        """),
     "noparams": textwrap.dedent("""
         class Law:
             Params = dict
@@ -90,6 +111,7 @@ BAD_LAWS = {
     ("examples.rates:NdiRate", ["rate_params.gain=3"], "rate_params.gain: unknown key"),
     ("badlaws_nomethods:Law", [], "lacks the RateLaw method(s) gains, initial, update"),
     ("badlaws_noparams:Law", [], "Params must be a dataclass"),
+    ("badlaws_numpyobj:Law", [], "update cannot be compiled by Numba"),
     ("not a spec", [], "control.rate_controller: must be one of"),
 ])
 def test_a_bad_user_law_is_one_line_exit_2(tmp_path: Path, spec, overrides, message) -> None:

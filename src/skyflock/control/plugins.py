@@ -16,6 +16,7 @@ from collections.abc import Mapping
 from typing import Any
 
 from ..dynamics.params import QuadrotorParams
+from ..jit import HAVE_NUMBA, njit
 from .l1 import BaselineLaw, L1Law
 from .pid import PidLaw
 
@@ -89,6 +90,13 @@ def try_once(law: Any, gains: Any, spec: str) -> Any:
     if not (isinstance(out, tuple) and len(out) == 2 and _finite_vec(tuple(out[1]))):
         raise PluginError(f"{KEY}: {spec!r}: update must return (state, torque) with a finite "
                           f"3-tuple torque [N m] (got {out!r:.120})")
+    if HAVE_NUMBA and not hasattr(law.update, "py_func"):  # plain code: compiled in the loop
+        try:
+            njit(cache=False)(law.update)(gains, s0, z, z, z, False)
+        except Exception as exc:  # Numba refuses in many ways: report it on one line
+            raise PluginError(f"{KEY}: {spec!r}: update cannot be compiled by Numba "
+                              f"({type(exc).__name__}); a rate controller runs inside the "
+                              "compiled loop: write it over floats and tuples") from None
     return s0
 
 

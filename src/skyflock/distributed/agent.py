@@ -38,7 +38,6 @@ from ..comms.qos import PROFILES
 from ..comms.validate import SampleValidator, ValidationLimits
 from ..control.modes import Mode
 from ..dynamics import POS
-from ..formation import FormationParams
 from ..scenarios.model import Scenario
 from ..security import vehicle_security
 from ..sim.inner_loop import InnerLoop
@@ -148,11 +147,12 @@ class Agent:
             self.config = self.ep.wait_config(max(CONFIG_WAIT, self.start_at - time.time()))
             if self.config is not None:  # the leader's word on the formation wins
                 c = self.config
-                # the wedge's angle is not on the wire: the follower's own scenario gives it
-                self.s = s = dataclasses.replace(s, formation=FormationParams(
-                    c.radius, c.spacing, c.center_gain, c.repulsion_gain, c.damping,
-                    c.damping_mode, c.plane, c.altitude_offset, c.shape,
-                    s.formation.wedge_angle_deg))
+                # what is not on the wire (the wedge's angle) stays the follower's own
+                self.s = s = dataclasses.replace(s, formation=dataclasses.replace(
+                    s.formation, radius=c.radius, spacing=c.spacing, center_gain=c.center_gain,
+                    repulsion_gain=c.repulsion_gain, damping=c.damping,
+                    damping_mode=c.damping_mode, plane=c.plane,
+                    altitude_offset=c.altitude_offset, law=c.shape))
         tick = 1.0 / s.control.outer_rate
         sub = round(s.physics.rate / s.control.outer_rate)
         n_ticks = math.floor(s.duration * s.control.outer_rate + 1e-9) + 1
