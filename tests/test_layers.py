@@ -26,7 +26,7 @@ SRC = Path(__file__).resolve().parents[1] / "src" / PACKAGE
 # units that share a layer are independent of each other.
 LAYERS: tuple[tuple[str, ...], ...] = (
     ("skyflock", "jit"),  # the package root (its version only) and the Numba shim of every law
-    ("vec3",),  # 3-vectors as tuples, the value type the compiled laws are written over
+    ("vec3", "plugins"),  # 3-vectors as tuples (the laws' value type); finding named laws
     ("dynamics",),  # the quadrotor model (paper eq. 1-7)
     ("control", "formation", "trajectories"),  # the laws: L1 and cascade, potentials, paths
     ("comms",),  # messages, QoS profiles, codecs and transports over Cyclone DDS

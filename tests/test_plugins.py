@@ -177,3 +177,47 @@ def test_rate_params_need_a_user_law() -> None:
     """[rate_params] with a built-in controller is refused in one line."""
     with pytest.raises(ScenarioError, match="rate_params: only a user rate controller"):
         load("paper-fig3", ["rate_params.bandwidth=3"])
+
+
+def test_example_path_derivatives_are_consistent() -> None:
+    """FigureEight's velocity and acceleration are the derivatives of its position."""
+    from examples.paths import FigureEight, FigureEightParams
+
+    path, h = FigureEight(FigureEightParams()), 1e-5
+    for t in (0.5, 2.0, 3.9, 7.3, 15.0):
+        (p0, _, _), (p1, v1, a1), (p2, _, _) = (path.sample(t + d) for d in (-h, 0.0, h))
+        np.testing.assert_allclose((p2 - p0) / (2 * h), v1, atol=1e-6)
+        np.testing.assert_allclose((p2 - 2 * p1 + p0) / h**2, a1, atol=1e-3)
+
+
+@pytest.mark.slow
+def test_example_path_through_the_cli(tmp_path: Path) -> None:
+    """examples/paths.py:FigureEight is flown from `skyflock run`: the leader tracks it."""
+    out = tmp_path / "o"
+    p = _cli("run", "paper-fig3", "--out", str(out), "--no-plots", "--set", "duration=20",
+             "--set", "leader.trajectory=examples.paths:FigureEight",
+             "--set", "trajectory_params.width=6", "--set", "formation.damping_mode=relative")
+    assert p.returncode == 0, p.stderr
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["exit_status"] == "completed"
+    assert m["leader_tracking_error_rms"] < 0.05
+    assert m["scenario"]["trajectory_params"] == {"width": 6}
+
+
+@pytest.mark.parametrize("spec,overrides,message", [
+    ("examples.paths:Nope", [], "leader.trajectory: 'examples.paths:Nope': module"),
+    ("examples.paths:FigureEight", ["trajectory_params.size=3"],
+     "trajectory_params.size: unknown key"),
+    ("examples.paths:FigureEight", ["trajectory_params.period=-1"],
+     "FigureEight(params) failed (ValueError: period and ramp must be > 0 s)"),
+])
+def test_a_bad_user_path_is_one_line_exit_2(tmp_path: Path, spec, overrides, message) -> None:
+    """A path that cannot be built stops before the run: one line, exit 2."""
+    args = ["run", "paper-fig3", "--out", str(tmp_path / "o"), "--set",
+            f"leader.trajectory={spec!r}"]
+    for o in overrides:
+        args += ["--set", o]
+    p = _cli(*args)
+    assert p.returncode == 2, p.stdout + p.stderr
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1 and message in lines[0], p.stderr

@@ -73,7 +73,7 @@ def simulate(
     dt, steps, outer_div, rec_div = step_counts(s)
     n_rec = steps // rec_div + 1  # samples a complete run records
 
-    traj = build_trajectory(s.leader)
+    traj = build_trajectory(s.leader, s.trajectory_params)
     state = initial_state(s, traj)
     inner = InnerLoop(s, state)
     analysis = analyse(s.l1, q, q.inertia, inner.true_inertia[0])

@@ -77,7 +77,7 @@ class Agent:
                                   security=vehicle_security(s.dds, vid),
                                   max_participants=(max(120, s.vehicles + 20) if peers is None
                                                     else 2))
-        self.traj = build_trajectory(s.leader)
+        self.traj = build_trajectory(s.leader, s.trajectory_params)
         self.state = initial_state(s, self.traj)[vid:vid + 1].copy()
         self.inner = InnerLoop(s, self.state)
         from .launch import warm_kernels

@@ -88,7 +88,7 @@ def warm_kernels(s: Scenario) -> None:
     )
     from ..sim.setup import build_trajectory, initial_state
 
-    full = initial_state(s, build_trajectory(s.leader))
+    full = initial_state(s, build_trajectory(s.leader, s.trajectory_params))
     st = full[1:2].copy()
     inner = InnerLoop(s, st)
     prm = outer_params(s)

@@ -14,10 +14,12 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from ..control.plugins import PluginError, is_spec, rate_law
+from ..control.plugins import rate_law
 from ..formation.potentials import FormationParams, min_ring_radius, ring_fits
+from ..plugins import PluginError, is_spec
 from ..security.documents import DOMAIN_MAX
-from .model import Scenario
+from ..trajectories import user_trajectory
+from .model import FREE_TABLES, Scenario
 from .rules import RULES, ScenarioError
 
 SECTIONS = {f.name for f in dataclasses.fields(Scenario)
@@ -96,10 +98,11 @@ def from_dict(doc: Mapping[str, Any], overrides: Iterable[str] = ()) -> Scenario
     flat = _flatten(doc)
     for item in overrides:
         key, value = parse_override(item)
-        if key.startswith("rate_params."):  # one entry of the user law's free table
-            table = dict(flat.get("rate_params", {}))
-            table[key.split(".", 1)[1]] = value
-            flat["rate_params"] = table
+        name, _, sub = key.partition(".")
+        if name in FREE_TABLES and sub:  # one entry of a user law's own table
+            table = dict(flat.get(name, {}))
+            table[sub] = value
+            flat[name] = table
             continue
         if key not in RULES:
             raise ScenarioError(_unknown(key))
@@ -117,9 +120,9 @@ def from_dict(doc: Mapping[str, Any], overrides: Iterable[str] = ()) -> Scenario
 def _flatten(doc: Mapping[str, Any]) -> dict[str, Any]:
     flat: dict[str, Any] = {}
     for key, value in doc.items():
-        if key == "rate_params":  # a user law's own table: its Params checks the keys
+        if key in FREE_TABLES:  # a user law's own table: its Params checks the keys
             if not isinstance(value, Mapping):
-                raise ScenarioError("rate_params: must be a table ([rate_params])")
+                raise ScenarioError(f"{key}: must be a table ([{key}])")
             flat[key] = dict(value)
         elif key in SECTIONS:
             if not isinstance(value, Mapping):
@@ -228,6 +231,14 @@ def check_consistency(s: Scenario) -> None:
     elif s.rate_params:
         raise ScenarioError(f"rate_params: only a user rate controller takes it (control."
                             f"rate_controller is {s.control.rate_controller!r})")
+    if is_spec(s.leader.trajectory):
+        try:
+            user_trajectory(s.leader.trajectory, dict(s.trajectory_params))
+        except PluginError as exc:
+            raise ScenarioError(str(exc)) from None
+    elif s.trajectory_params:
+        raise ScenarioError(f"trajectory_params: only a user leader path takes it (leader."
+                            f"trajectory is {s.leader.trajectory!r})")
     f = s.formation
     if f.law == "wedge":
         _check_wedge(f)

@@ -127,6 +127,7 @@ class Scenario:
     l1: L1Params = field(default_factory=L1Params)
     pid: PidParams = field(default_factory=PidParams)
     rate_params: tuple[tuple[str, Any], ...] = ()  # a user rate controller's [rate_params]
+    trajectory_params: tuple[tuple[str, Any], ...] = ()  # a user leader path's table
     formation: FormationParams = field(default_factory=FormationParams)
     leader: LeaderParams = field(default_factory=LeaderParams)
     initial: InitialParams = field(default_factory=InitialParams)
@@ -146,8 +147,12 @@ class Scenario:
     def to_dict(self) -> dict[str, Any]:
         """Nested plain dict with the TOML names (tuples become lists, inf becomes "inf")."""
         d = _plain(asdict(self))
-        d["rate_params"] = {k: _plain(v) for k, v in self.rate_params}
+        for name in FREE_TABLES:
+            d[name] = {k: _plain(v) for k, v in getattr(self, name)}
         return d
+
+
+FREE_TABLES = ("rate_params", "trajectory_params")  # user laws' own tables, by name
 
 
 def _plain(v: Any) -> Any:

@@ -306,7 +306,8 @@ RULES: dict[str, Any] = {
     "formation.law": Choice(("ring", "wedge")),
     "formation.wedge_angle_deg": Num(5.0, 85.0),
     # [leader]
-    "leader.trajectory": Choice(("hover", "line", "circle", "semicircle", "waypoints")),
+    "leader.trajectory": LawName(("hover", "line", "circle", "semicircle", "waypoints")),
+    "trajectory_params": FreeTable(),
     "leader.start": Vec3(),
     "leader.velocity": Vec3(100.0),
     "leader.center": Vec3(),

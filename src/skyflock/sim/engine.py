@@ -178,7 +178,7 @@ def simulate(s: Scenario, transport: Transport | None = None,
              progress: Progress | None = None) -> Result:
     """Run one scenario to its end (or divergence, or Ctrl-C) and return everything recorded."""
     t_wall = time.perf_counter()
-    traj = build_trajectory(s.leader)
+    traj = build_trajectory(s.leader, s.trajectory_params)
     transport = transport or make_transport(s)
     p = _tick_params(s, transport)
     dt, n_rec = p.inner.dt, p.steps // p.rec_div + 1

@@ -42,9 +42,10 @@ from ..control.l1 import (
     true_sigma,
 )
 from ..control.pid import PidGains, PidState, PidVehicle, pid_gains, pid_initial_state, pid_update
-from ..control.plugins import is_spec, rate_law
+from ..control.plugins import rate_law
 from ..dynamics.quadrotor import EULER, RATES, QuadrotorModel, derivative, mix, model, rk4_step
 from ..jit import njit, typed_list
+from ..plugins import is_spec
 from ..scenarios.model import Scenario
 from ..vec3 import ZERO, Vec3, add, dot, row, store, store_row, sub, vec
 

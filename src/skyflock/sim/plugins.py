@@ -15,8 +15,8 @@ import inspect
 from pathlib import Path
 from typing import Any, NamedTuple
 
-from ..control.plugins import PluginError, load_object
 from ..jit import CACHE_DIR, HAVE_NUMBA, njit, recompiled
+from ..plugins import PluginError, load_object
 from ..scenarios.model import Scenario
 from . import inner_loop, tick_loop
 from .inner_loop import user_law
@@ -61,7 +61,7 @@ def loops_for(s: Scenario) -> Loops:
     spec = s.control.rate_controller
     key = (spec, _digest(law))
     if key not in _MADE:
-        obj = load_object(spec)
+        obj = load_object(spec, "control.rate_controller")
         cache = CACHE_DIR / f"rate-law-{key[1]}"
         steps = recompiled(inner_loop.inner_steps,
                            {"user_rate_update": _compiled_update(obj, spec)}, cache)

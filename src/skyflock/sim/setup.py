@@ -4,21 +4,26 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from typing import Any
 
 import numpy as np
 
 from ..dynamics.quadrotor import hover_state
 from ..formation.potentials import formation_gains, wedge_slot
+from ..plugins import is_spec
 from ..scenarios.model import LeaderParams, Scenario
-from ..trajectories import Circle, Hover, Line, Semicircle, Trajectory, Waypoints
+from ..trajectories import Circle, Hover, Line, Semicircle, Trajectory, Waypoints, user_trajectory
 
 
 class SetupError(ValueError):
     """The scenario's initial layout cannot be realised."""
 
 
-def build_trajectory(p: LeaderParams) -> Trajectory:
-    """The leader's reference for ``[leader]``."""
+def build_trajectory(p: LeaderParams, params: tuple[tuple[str, Any], ...] = ()) -> Trajectory:
+    """The leader's reference for ``[leader]`` (``params``: a user path's
+    ``[trajectory_params]``)."""
+    if is_spec(p.trajectory):
+        return user_trajectory(p.trajectory, dict(params))
     ang = math.radians(p.start_angle_deg)
     if p.trajectory == "hover":
         return Hover(p.start)

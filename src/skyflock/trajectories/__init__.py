@@ -1,5 +1,5 @@
 """Leader trajectories."""
 
-from .paths import Circle, Hover, Line, Semicircle, Trajectory, Waypoints
+from .paths import Circle, Hover, Line, Semicircle, Trajectory, Waypoints, user_trajectory
 
-__all__ = ["Circle", "Hover", "Line", "Semicircle", "Trajectory", "Waypoints"]
+__all__ = ["Circle", "Hover", "Line", "Semicircle", "Trajectory", "Waypoints", "user_trajectory"]

@@ -9,20 +9,60 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
 from scipy.interpolate import CubicSpline
+
+from ..plugins import PluginError, check_members, load_object, make_params, one_line
 
 Array = NDArray[np.float64]
 Sample = tuple[Array, Array, Array]
 
 
 class Trajectory(Protocol):
-    """A leader reference: position, velocity and acceleration at time t [s]."""
+    """A leader reference: position, velocity and acceleration at time t [s].
+
+    A user path (``leader.trajectory = "package.module:Name"``) is a class ``Name`` with a
+    frozen dataclass ``Params`` (the scenario's ``[trajectory_params]`` table sets it by
+    name) whose instances ``Name(params)`` have this ``sample``: three 3-vectors, world
+    frame, z up [m, m/s, m/s^2], finite, at every t >= 0 (the leader starts at rest at
+    ``sample(0)``'s position: a path that starts moving makes the first seconds a
+    transient). It is sampled at the control rate, in Python.
+    """
 
     def sample(self, t: float) -> Sample: ...
+
+
+def user_trajectory(spec: str, table: dict[str, Any]) -> Trajectory:
+    """The user path ``spec`` with its ``[trajectory_params]`` ``table``, checked: one-line
+    errors (``skyflock.plugins.PluginError``) naming it."""
+    key = "leader.trajectory"
+    cls = load_object(spec, key)
+    check_members(cls, spec, key, (), "Trajectory")
+    try:
+        path = cls(make_params(cls, table, spec, "trajectory_params"))
+    except PluginError:
+        raise
+    except Exception as exc:  # a user path can fail in any way: report it on one line
+        raise PluginError(f"{key}: {spec!r}: {spec.split(':')[1]}(params) failed "
+                          f"({one_line(exc)})") from None
+    if not callable(getattr(path, "sample", None)):
+        raise PluginError(f"{key}: {spec!r}: its instances lack sample(t)")
+    for t in (0.0, 1.0, 10.0):
+        _check_sample(path, t, spec, key)
+    return path
+
+
+def _check_sample(path: Any, t: float, spec: str, key: str) -> None:
+    try:
+        out = [np.asarray(a, dtype=float) for a in path.sample(t)]
+    except Exception as exc:  # a user path can fail in any way: report it on one line
+        raise PluginError(f"{key}: {spec!r}: sample({t:g}) failed ({one_line(exc)})") from None
+    if len(out) != 3 or any(a.shape != (3,) or not np.all(np.isfinite(a)) for a in out):
+        raise PluginError(f"{key}: {spec!r}: sample({t:g}) must return three finite "
+                          "3-vectors (position, velocity, acceleration)")
 
 
 def _min_jerk(tau: float) -> tuple[float, float, float]:
