@@ -48,12 +48,12 @@ netlab-deps:
 	else echo "netlab-deps: nft/ip not found and not root: the network-namespace tests will skip"; fi
 
 # ruff (rules in pyproject.toml's [tool.ruff]) and mypy (files and strictness in [tool.mypy]);
-# to make the test command fail on a finding, add lint to the prerequisites of test below.
+# make test runs it first: a finding fails the test command (and CI).
 lint: setup
 	$(BIN)/ruff check .
 	$(BIN)/mypy
 
-test: setup interop-deps netlab-deps
+test: setup lint interop-deps netlab-deps
 	$(BIN)/python -m pytest
 	$(MAKE) --no-print-directory test-secure
 
