@@ -175,7 +175,7 @@ def test_a_law_that_returns_nan_stops_the_run_and_keeps_its_records(tmp_path: Pa
 
 def test_rate_params_need_a_user_law() -> None:
     """[rate_params] with a built-in controller is refused in one line."""
-    with pytest.raises(ScenarioError, match="rate_params: only a user rate controller"):
+    with pytest.raises(ScenarioError, match="rate_params: only a user law named in"):
         load("paper-fig3", ["rate_params.bandwidth=3"])
 
 
@@ -221,3 +221,75 @@ def test_a_bad_user_path_is_one_line_exit_2(tmp_path: Path, spec, overrides, mes
     assert p.returncode == 2, p.stdout + p.stderr
     lines = p.stderr.strip().splitlines()
     assert len(lines) == 1 and message in lines[0], p.stderr
+
+
+@pytest.mark.slow
+def test_the_ring_named_as_a_user_law_flies_the_same_run() -> None:
+    """The built-in ring through the user-law path (its pull and error compiled into copies
+    of the control-rate loop) gives the built-in path's states exactly."""
+    a = simulate(load("paper-fig3", FAST))
+    b = simulate(load("paper-fig3", [*FAST, "formation.law='skyflock.formation.laws:RingLaw'"]))
+    assert a.exit_status == b.exit_status == "completed"
+    assert np.array_equal(a.states, b.states)
+    assert np.array_equal(a.radius_error, b.radius_error)
+
+
+@pytest.mark.slow
+def test_example_formation_law_through_the_cli(tmp_path: Path) -> None:
+    """examples/laws.py:Column from `skyflock run`: every follower ends in file behind the
+    moving leader (the formation error is the law's own), no two ever collide."""
+    out = tmp_path / "o"
+    p = _cli("run", "wedge-line", "--out", str(out), "--no-plots", "--set", "duration=25",
+             "--set", "formation.law=examples.laws:Column", "--set", "formation_params.gap=3",
+             "--set", "followers=4")
+    assert p.returncode == 0, p.stderr
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["exit_status"] == "completed"
+    assert m["formation_radius_error_final"] < 0.05
+    # the slots go by id, not by who is nearest: paths cross while the file forms, and the
+    # repulsion keeps them apart (1.43 m measured, L = 2 m)
+    assert m["min_follower_separation"] > 1.0
+
+
+@pytest.mark.parametrize("overrides,message", [
+    (["formation.law='examples.laws:Nope'"], "formation.law: 'examples.laws:Nope': module"),
+    (["formation.law='examples.laws:Column'", "formation_params.gap=1"],
+     "gains() failed (ValueError: gap 1 m is below the spacing 2 m)"),
+    (["formation_params.gap=3"], "formation_params: only a user law named in formation.law"),
+])
+def test_a_bad_user_formation_law_is_one_line_exit_2(tmp_path: Path, overrides, message) -> None:
+    """A formation law that cannot be used stops before the run: one line, exit 2."""
+    args = ["run", "paper-fig3", "--out", str(tmp_path / "o")]
+    for o in overrides:
+        args += ["--set", o]
+    p = _cli(*args)
+    assert p.returncode == 2, p.stdout + p.stderr
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1 and message in lines[0], p.stderr
+
+
+@pytest.mark.slow
+def test_builtin_caches_never_name_a_user_module(tmp_path: Path) -> None:
+    """After runs with user laws, no cache index of the built-in loops names the user's
+    module (a process where it is not importable could not read that index)."""
+    mod = tmp_path / "mods"
+    mod.mkdir()
+    (mod / "nanlaw.py").write_text(NAN_LAW.replace("after: float = 100", "after: float = 1e9"))
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"),
+               PYTHONPATH=os.pathsep.join((str(mod), str(ROOT))))
+    for over in (["control.rate_controller='nanlaw:Law'"],
+                 ["formation.law='examples.laws:Column'", "followers=2"]):
+        args = [sys.executable, "-m", "skyflock", "run", "paper-fig3", "--no-plots", "--out",
+                str(tmp_path / "o"), "--set", "duration=1"]
+        for o in over:
+            args += ["--set", o]
+        p = subprocess.run(args, cwd=ROOT, env=env, capture_output=True, text=True,
+                           timeout=600)
+        assert p.returncode == 0, p.stderr
+    ours = {"sim", "control", "formation", "dynamics", "comms", "skyflock", "vec3"}
+    indexes = [f for f in (tmp_path / "cache").rglob("*.nbi")  # skyflock's own, built-in
+               if "user-laws-" not in str(f) and f.parent.name.split("_")[0] in ours]
+    assert indexes
+    for f in indexes:
+        data = f.read_bytes()
+        assert b"nanlaw" not in data and b"examples.laws" not in data, f

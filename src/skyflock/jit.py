@@ -8,7 +8,8 @@ The compiled code is cached on disk, in a folder named after a digest of skyfloc
 sources that hold compiled functions (``<NUMBA_CACHE_DIR or ~/.cache/skyflock>/numba-<digest>``).
 Numba checks a cached function against its own file only: a loop compiled with the laws of
 other files inlined would otherwise keep running an edited law's old code. With the digest,
-a change to any of those sources starts a fresh cache; the older folders are removed.
+a change to any of those sources starts a fresh cache; older folders unused for a day are
+removed.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ from __future__ import annotations
 import hashlib
 import os
 import shutil
+import time
 import types
 from collections.abc import Callable
 from pathlib import Path
@@ -53,13 +55,15 @@ def cache_dir() -> Path:
 
 
 def _prune(current: Path) -> None:
-    """Remove all but the newest KEEP_CACHES digest folders beside ``current``."""
+    """Remove the digest folders beside ``current`` beyond the newest KEEP_CACHES that have
+    not changed for a day (another checkout may be running from a recent one)."""
     try:
         olds = sorted((p for p in current.parent.glob("numba-*") if p != current),
                       key=lambda p: p.stat().st_mtime, reverse=True)
+        stale = [p for p in olds[KEEP_CACHES - 1:] if time.time() - p.stat().st_mtime > 86400]
     except OSError:
         return
-    for p in olds[KEEP_CACHES - 1:]:
+    for p in stale:
         shutil.rmtree(p, ignore_errors=True)
 
 

@@ -23,6 +23,8 @@ CHECKS = ("non_finite", "unknown_vehicle", "impostor", "bad_role_or_mode", "fals
 NO_WRITER = 0  # publication handles are never 0
 
 
+# long: a compiled kernel takes its arrays one by one (an array read out of a tuple in a loop
+# is reference-counted at every use: ten times slower, measured)
 @njit(cache=True)
 def _stateless(i, stamp, values, vid, role, mode, now, vehicles, own_id, leader, pos_bound,
                speed_bound, future_tolerance, modes):
@@ -51,6 +53,8 @@ def _stateless(i, stamp, values, vid, role, mode, now, vehicles, own_id, leader,
     return 0
 
 
+# long: a compiled kernel takes its arrays one by one (an array read out of a tuple in a loop
+# is reference-counted at every use: ten times slower, measured)
 @njit(cache=True)
 def validate_rows(stamp, values, vid, seq, role, mode, writer, now, vehicles, own_id, leader,
                   pos_bound, speed_bound, future_tolerance, modes, rebind_after, last_seq,
@@ -84,6 +88,8 @@ def validate_rows(stamp, values, vid, seq, role, mode, writer, now, vehicles, ow
         out[i] = code
 
 
+# long: a compiled kernel takes its arrays one by one (an array read out of a tuple in a loop
+# is reference-counted at every use: ten times slower, measured)
 @njit(cache=True)
 def _record_one(v, seq, stamp, keep_age, now, deadline, received, lost, misses, last_seq,
                 last_arrival, ages, age_max):
@@ -103,6 +109,8 @@ def _record_one(v, seq, stamp, keep_age, now, deadline, received, lost, misses, 
             age_max[v] = age
 
 
+# long: a compiled kernel takes its arrays one by one (an array read out of a tuple in a loop
+# is reference-counted at every use: ten times slower, measured)
 @njit(cache=True)
 def record_links(received, lost, misses, last_seq, last_arrival, ages, age_max, vid, seq, stamp,
                  keep_age, now, deadline):
@@ -112,6 +120,8 @@ def record_links(received, lost, misses, last_seq, last_arrival, ages, age_max, 
                     last_seq, last_arrival, ages, age_max)
 
 
+# long: a compiled kernel takes its arrays one by one (an array read out of a tuple in a loop
+# is reference-counted at every use: ten times slower, measured)
 @njit(cache=True)
 def use_rows(ok, vid, seq, stamp, values, keep_from, now, deadline, received, lost, misses,
              last_seq, last_arrival, ages, age_max, known, known_stamp):

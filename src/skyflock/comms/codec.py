@@ -50,6 +50,7 @@ assert VEHICLE_DTYPE.itemsize == VEHICLE_STATE.size
 _ITEMS = xcdr1_items(_LAYOUT)  # each field's index or slice in VEHICLE_STATE.unpack(...)
 
 
+# long: one parameter per VehicleState field, in the order of the wire layout
 def encode_vehicle_state(
     vehicle_id: int, seq: int, stamp: float, position: Sequence[float],
     velocity: Sequence[float], acceleration: Sequence[float], attitude: Sequence[float],

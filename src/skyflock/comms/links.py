@@ -53,6 +53,7 @@ class LinkTable:
                   column(rows, "stamp"), column(rows, "values"), keep_from, now, known,
                   known_stamp)
 
+    # long: the columns of a decoded take, one by one, as the compiled loop it calls takes them
     def keep(self, ok: np.ndarray, vid: np.ndarray, seq: np.ndarray, stamp: np.ndarray,
              values: np.ndarray, keep_from: float, now: float, known: np.ndarray,
              known_stamp: np.ndarray) -> None:

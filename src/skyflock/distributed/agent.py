@@ -46,7 +46,9 @@ from ..sim.outer_loop import (
     follower_acceleration_of,
     leader_acceleration_of,
     outer_params,
+    user_formation_law,
 )
+from ..sim.plugins import loops_for
 from ..sim.setup import build_trajectory, initial_state
 from ..trajectories.paths import Rejoin
 from .endpoint import VehicleEndpoint
@@ -58,6 +60,8 @@ CONFIG_WAIT = 10.0  # [s] a follower waits this long for the leader's FormationC
 
 
 class Agent:
+    # long: the options of `skyflock agent`, and the set-up of the endpoint, the link table,
+    # the validator and the failover link the tick loop uses
     def __init__(self, s: Scenario, vid: int, tag: str | None, start_at: float, out: Path,
                  interface: str = "lo", peers: tuple[str, ...] | None = None,
                  join: bool = False, wait_start: bool = False) -> None:
@@ -117,6 +121,8 @@ class Agent:
         self.dds_deadline_missed = 0  # the reader's requested-deadline-missed count in flight
 
     # -- the loop --------------------------------------------------------------------------
+    # long: the real-time tick loop as one timeline (publish, receive, command, physics, record,
+    # sleep to the next tick): each part is a method; the loop keeps their order in sight
     def run(self) -> str:
         s = self.s
         # what exists now lives for the whole flight: keep the collector from walking it (a
@@ -169,6 +175,8 @@ class Agent:
         self.recorder = Recorder(s, self.inner, (n_ticks - k0) // rec_every + 1, self.out,
                                  self.record_name)
         self.prm = outer_params(s)
+        self.commands = loops_for(s).follower_commands
+        self.user_formation = user_formation_law(s)[1]
         self._sleep_until(origin + k0 * tick)
         status = "completed"
         # checkpoints spread over the swarm too (each rewrites the records so far)
@@ -352,7 +360,8 @@ class Agent:
             assert view is not None
             self.mode = Mode(int(self.guard.update(self.state[:, POS], view.leader_age)[0]))
             self.a_des = follower_acceleration_of(self.prm, self.state, view, self.guard,
-                                                  self.vid)
+                                                  self.vid, self.commands,
+                                                  self.user_formation)
         self.inner.set_acceleration(self.state, self.a_des)
 
     def _flush(self, status: str, wait: bool = True) -> None:
@@ -386,6 +395,7 @@ def _instance_state(smp) -> str:
     return "alive"
 
 
+# long: the options of `skyflock agent`, passed through
 def run_agent(s: Scenario, vid: int, tag: str | None, start_at: float | None, out: Path,
               interface: str = "lo", peers: tuple[str, ...] | None = None,
               join: bool = False, wait_start: bool = False) -> str:

@@ -82,6 +82,8 @@ class _EventListener(Listener):
 class VehicleEndpoint:
     """The DDS side of one vehicle process (``security``: a <Security> section, or none)."""
 
+    # long: the keyword-only settings of one vehicle's DDS endpoint (interface, peers, security,
+    # loss, which readers and writers), each with its default
     def __init__(self, domain_id: int, tag: str | None, profile: QosProfile, *,
                  interface: str = "lo", xml: str | None = None, reader: bool = True,
                  leader: bool = False, max_participants: int = 120, xmit_loss: float = 0.0,

@@ -85,7 +85,9 @@ def warm_kernels(s: Scenario) -> None:
         follower_acceleration_of,
         leader_acceleration_of,
         outer_params,
+        user_formation_law,
     )
+    from ..sim.plugins import loops_for
     from ..sim.setup import build_trajectory, initial_state
 
     full = initial_state(s, build_trajectory(s.leader, s.trajectory_params))
@@ -97,7 +99,8 @@ def warm_kernels(s: Scenario) -> None:
                      leader_acceleration=np.zeros((1, 3)), leader_age=np.zeros(1),
                      leader_fresh=np.ones(1, bool), peer_position=full[None, 1:, 0:3])
     guard.update(st[:, 0:3], view.leader_age)
-    inner.set_acceleration(st, follower_acceleration_of(prm, st, view, guard, 1))
+    commands, user = loops_for(s).follower_commands, user_formation_law(s)[1]
+    inner.set_acceleration(st, follower_acceleration_of(prm, st, view, guard, 1, commands, user))
     leader_acceleration_of(prm, full[0:1], (full[0, 0:3], full[0, 3:6], full[0, 3:6]))
     _, info = inner.run(st.copy(), 1)
     one = np.zeros((1, 1))  # the agents' record terms
@@ -115,6 +118,7 @@ def warm_kernels(s: Scenario) -> None:
                           np.zeros(s.vehicles))
 
 
+# long: the options of one agent's command line
 def agent_command(source: str, overrides: Sequence[str], vid: int, tag: str,
                   start_at: float | None,
                   out: Path, interface: str, peers: Sequence[str] | None = None,
@@ -131,6 +135,8 @@ def agent_command(source: str, overrides: Sequence[str], vid: int, tag: str,
     return cmd
 
 
+# long: start, watch (actions, lab hosts, the sampler) and collect one process per vehicle in
+# the order a launch happens; merging the records is _merge's
 def launch(s: Scenario, source: str, overrides: Sequence[str], out: Path,
            interface: str = "lo", lab: Lab | None = None,
            actions: Sequence[Action] = (),
@@ -245,7 +251,8 @@ def merge(s: Scenario, agents_dir: Path, wall: float) -> Result:
     complete = np.all(np.isfinite(rec.states[:, :, 0]), axis=1)
     last = int(np.flatnonzero(complete)[-1]) + 1 if np.any(complete) else 0
     sl = slice(0, last)
-    rad = np.array([radius_errors(x, s.formation) for x in rec.states[sl]]).reshape(last, nf)
+    rad = np.array([radius_errors(x, s.formation, s.formation_params)
+                    for x in rec.states[sl]]).reshape(last, nf)
     sep = np.array([min_separation(x[1:, 0:3]) for x in rec.states[sl]])
     statuses = {vid: st.get("status", "?") for vid, st in stats.items()}
     missing = [vid for vid in range(s.vehicles) if vid not in rec.lives]

@@ -123,6 +123,8 @@ def derivative(x, thrust, torque, omega_sum, inertia, m, out):
     out[11] = (-(iy - ix) * p * q - kr * r + t2) / iz
 
 
+# long: the held rotor inputs (thrust, torque, rotor speed sum) as derivative takes them, and
+# the caller's k1 and scratch rows (arrays that alias nothing keep the step in registers)
 @njit(cache=True, inline="always")
 def rk4_step(x, k1, thrust, torque, omega_sum, inertia, m, dt, work):
     """One classical Runge-Kutta 4 step of length dt [s] of :func:`derivative`, in place.

@@ -50,7 +50,9 @@ class FormationParams:
     damping_mode: str = "absolute"  # "absolute" (paper) or "relative" (+ leader feed-forward)
     plane: str = "horizontal"  # "horizontal" (paper, altitude hold) or "3d"
     altitude_offset: float = 0.0  # follower altitude minus leader altitude [m] (horizontal)
-    law: str = "ring"  # "ring" (the paper's potentials) | "wedge" (a V behind the leader)
+    # "ring" (the paper's potentials) | "wedge" (a V behind the leader) | a user's law,
+    # "package.module:Name" (formation/laws.py), with its parameters in [formation_params]
+    law: str = "ring"
     wedge_angle_deg: float = 30.0  # wedge: half-angle between its arms [deg]
 
 
@@ -165,9 +167,22 @@ def follower_acceleration(x, i, leader_pos, leader_vel, leader_acc, rep, f, c):
     unknown, taken as 0); ``rep`` (Vec3) the summed repulsion sum_j f_a,ij; ``f``
     FormationGains, ``c`` CascadeGains (kp, kd of the altitude hold on the horizontal plane).
     """
-    lv = (finite_or_zero(leader_vel[0]), finite_or_zero(leader_vel[1]),
-          finite_or_zero(leader_vel[2]))
-    pull = formation_pull(x, i, leader_pos, lv, f)
+    lv = finite_vec(leader_vel)
+    return shaped_acceleration(x, formation_pull(x, i, leader_pos, lv, f), leader_pos, lv,
+                               leader_acc, rep, f, c)
+
+
+@njit(cache=True, inline="always")
+def finite_vec(v):
+    """:func:`finite_or_zero` of each component of a Vec3."""
+    return (finite_or_zero(v[0]), finite_or_zero(v[1]), finite_or_zero(v[2]))
+
+
+@njit(cache=True, inline="always")
+def shaped_acceleration(x, pull, leader_pos, lv, leader_acc, rep, f, c):
+    """Eq. (27) around a given pull of the shape (the ring's, the wedge's or a user law's):
+    pull + repulsion - damping (+ the leader's acceleration with relative damping), and on
+    the horizontal plane the altitude hold; ``lv`` the leader's velocity, finite."""
     u0 = _axis(x, 0, pull, lv, leader_acc, rep, f)
     u1 = _axis(x, 1, pull, lv, leader_acc, rep, f)
     if f.kdim == 3:
@@ -200,3 +215,15 @@ def radius_error(x, i, leader, f):
         e = x[a] - c[a]
         d2 += e * e
     return math.sqrt(d2) if f.wedge else math.sqrt(d2) - f.radius
+
+
+@njit(cache=True, inline="always")
+def shape_pull(g, i, x, leader_pos, leader_vel):
+    """:func:`formation_pull` in the ``FormationLaw`` form (``formation/laws.py``)."""
+    return formation_pull(x, i, leader_pos, leader_vel, g)
+
+
+@njit(cache=True, inline="always")
+def shape_error(g, i, x, leader):
+    """:func:`radius_error` in the ``FormationLaw`` form."""
+    return radius_error(x, i, leader, g)

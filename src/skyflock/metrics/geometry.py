@@ -3,12 +3,15 @@
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
+from ..formation.laws import formation_law
 from ..formation.potentials import FormationParams, formation_gains, radius_error
+from ..plugins import is_spec
 
 Array = NDArray[np.float64]
 DENSE_LIMIT = 64
@@ -28,9 +31,14 @@ def min_pairwise_distance(pos: Array) -> float:
     return float(np.asarray(dist)[:, 1].min())
 
 
-def radius_errors(state: Array, prm: FormationParams) -> Array:
-    """Each follower's formation error (F,) [m] (``formation.potentials.radius_error``: d_ci - r
-    on the ring, the distance to its slot in the wedge) from the swarm's true states (N, 12)."""
-    g = formation_gains(prm)
+def radius_errors(state: Array, prm: FormationParams,
+                  table: tuple[tuple[str, Any], ...] = ()) -> Array:
+    """Each follower's formation error (F,) [m] from the swarm's true states (N, 12): d_ci - r
+    on the ring, the distance to its slot in the wedge (``formation.potentials.radius_error``),
+    a user law's ``error`` (with its ``[formation_params]`` ``table``)."""
     x = np.ascontiguousarray(state, dtype=float)
+    if is_spec(prm.law):
+        law, g = formation_law(prm.law, dict(table), prm, len(x) - 1)
+        return np.array([law.error(g, i, x[i], x[0]) for i in range(1, len(x))])
+    g = formation_gains(prm)
     return np.array([radius_error(x[i], i, x[0], g) for i in range(1, len(x))])

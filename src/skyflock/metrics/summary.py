@@ -84,48 +84,56 @@ def summarize(res: Result) -> dict[str, Any]:
         "real_time_factor": simulated / res.wall_time
         if len(res.times) and res.wall_time > 0 else None,
     }
-    a = res.analysis
-    if a is not None:
-        held = bool(res.sigma_max <= s.l1.sigma_bound
-                    and res.sigma_rate_max <= s.l1.sigma_rate_bound)
-        out.update(
-            lyapunov_V_initial=float(np.max(res.lyapunov[0])) if len(res.times) else None,
-            lyapunov_V_final=float(np.max(res.lyapunov[-1])) if len(res.times) else None,
-            l1_prediction_error_max=res.prediction_error_max,
-            l1_prediction_error_bound=a.prediction_error_bound,
-            l1_prediction_error_bound_name=a.bound_name,
-            l1_norm_condition=float(a.l1_norm_condition),
-            l1_norm_condition_holds=bool(a.condition_holds),
-            l1_g_norm=float(a.g_l1_norm),
-            l1_lipschitz_bound=float(a.lipschitz_bound),
-            l1_filter_bandwidth=list(a.filter_bandwidth),
-            l1_bound_assumptions={
-                "sigma_max": res.sigma_max,
-                "sigma_bound": s.l1.sigma_bound,
-                "sigma_rate_max": res.sigma_rate_max,
-                "sigma_rate_bound": s.l1.sigma_rate_bound,
-                "held": held,
-            },
-        )
+    if res.analysis is not None:
+        out.update(_l1_metrics(res, res.analysis))
     if res.comm:
         out["comms"] = res.comm
     if res.comparisons:
-        comp: dict[str, Any] = {}
-        for name, other in res.comparisons.items():
-            m = summarize(other)
-            keys = ("converged", "exit_status", "leader_tracking_error_rms",
-                    "leader_tracking_error_max",
-                    "attitude_tracking_error_rms",
-                    "formation_radius_error_final", "formation_radius_error_rms",
-                    "min_follower_separation", "settling_time", "rate_controller")
-            comp[name] = {k: m[k] for k in keys}
-            if "l1_prediction_error_max" in m:
-                comp[name]["l1_prediction_error_max"] = m["l1_prediction_error_max"]
-            comp[name]["uncertainty_inertia"] = other.scenario.uncertainty.inertia
-            if m["leader_tracking_error_rms"]:
-                comp[name]["leader_tracking_error_ratio"] = (
-                    track_rms / m["leader_tracking_error_rms"]
-                )
-        out["comparison"] = comp
+        out["comparison"] = _comparisons(res, track_rms)
     out["scenario"] = s.to_dict()
     return out
+
+
+def _l1_metrics(res: Result, a: Any) -> dict[str, Any]:
+    """What the L1 design guarantees (``control.analysis``) and what the run measured."""
+    s = res.scenario
+    held = bool(res.sigma_max <= s.l1.sigma_bound and res.sigma_rate_max <= s.l1.sigma_rate_bound)
+    return dict(
+        lyapunov_V_initial=float(np.max(res.lyapunov[0])) if len(res.times) else None,
+        lyapunov_V_final=float(np.max(res.lyapunov[-1])) if len(res.times) else None,
+        l1_prediction_error_max=res.prediction_error_max,
+        l1_prediction_error_bound=a.prediction_error_bound,
+        l1_prediction_error_bound_name=a.bound_name,
+        l1_norm_condition=float(a.l1_norm_condition),
+        l1_norm_condition_holds=bool(a.condition_holds),
+        l1_g_norm=float(a.g_l1_norm),
+        l1_lipschitz_bound=float(a.lipschitz_bound),
+        l1_filter_bandwidth=list(a.filter_bandwidth),
+        l1_bound_assumptions={
+            "sigma_max": res.sigma_max,
+            "sigma_bound": s.l1.sigma_bound,
+            "sigma_rate_max": res.sigma_rate_max,
+            "sigma_rate_bound": s.l1.sigma_rate_bound,
+            "held": held,
+        },
+    )
+
+
+COMPARED = ("converged", "exit_status", "leader_tracking_error_rms", "leader_tracking_error_max",
+            "attitude_tracking_error_rms", "formation_radius_error_final",
+            "formation_radius_error_rms", "min_follower_separation", "settling_time",
+            "rate_controller")
+
+
+def _comparisons(res: Result, track_rms: float) -> dict[str, Any]:
+    """The metrics of each comparison run, and its leader tracking beside this run's."""
+    comp: dict[str, Any] = {}
+    for name, other in res.comparisons.items():
+        m = summarize(other)
+        comp[name] = {k: m[k] for k in COMPARED}
+        if "l1_prediction_error_max" in m:
+            comp[name]["l1_prediction_error_max"] = m["l1_prediction_error_max"]
+        comp[name]["uncertainty_inertia"] = other.scenario.uncertainty.inertia
+        if m["leader_tracking_error_rms"]:
+            comp[name]["leader_tracking_error_ratio"] = track_rms / m["leader_tracking_error_rms"]
+    return comp

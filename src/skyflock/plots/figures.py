@@ -63,7 +63,7 @@ def trajectories(res: Result, path: Path) -> Path:
                           for i in range(1, res.scenario.followers + 1)])
         ax.scatter(slots[:, 0], slots[:, 1], marker="x", color="0.4", s=40, zorder=4,
                    label=f"wedge slots at end ({f.wedge_angle_deg:g} deg, {f.radius:g} m)")
-    else:
+    elif f.law == "ring":
         th = np.linspace(0.0, 2.0 * np.pi, 200)
         ax.plot(lead[0] + f.radius * np.cos(th), lead[1] + f.radius * np.sin(th), ":",
                 color="0.4", label=f"r = {f.radius:g} m at end")

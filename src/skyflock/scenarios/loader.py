@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from ..control.plugins import rate_law
+from ..formation.laws import formation_law
 from ..formation.potentials import FormationParams, min_ring_radius, ring_fits
 from ..plugins import PluginError, is_spec
 from ..security.documents import DOMAIN_MAX
@@ -194,6 +195,24 @@ def _check_wedge_start(s: Scenario) -> None:
 def check_consistency(s: Scenario) -> None:
     """Rules that involve more than one key."""
     _check_security(s)
+    _check_vehicle(s)
+    _check_rates(s)
+    _check_user_laws(s)
+    _check_shape(s)
+    _check_start(s)
+    bad = [b for b in s.failover.backups if b > s.followers]
+    if bad:
+        raise ScenarioError(
+            f"failover.backups: ids must be followers, integers in [1, {s.followers}] "
+            f"(got {bad[0]})"
+        )
+    ld = s.leader
+    if ld.trajectory == "waypoints" and len(ld.waypoints) < 2:
+        raise ScenarioError("leader.waypoints: needs at least 2 [t, x, y, z] rows for 'waypoints'")
+
+
+def _check_vehicle(s: Scenario) -> None:
+    """The motors can lift the vehicle with a margin, and let it descend."""
     v = s.vehicle
     if v.motor_force_max <= v.motor_force_min:
         raise ScenarioError(
@@ -211,6 +230,10 @@ def check_consistency(s: Scenario) -> None:
             f"vehicle.motor_force_min: must be <= {0.2 * v.hover_thrust:.3g} N so the "
             f"vehicle can descend (got {v.motor_force_min:g})"
         )
+
+
+def _check_rates(s: Scenario) -> None:
+    """The control and record rates divide the physics rate."""
     ratio = s.physics.rate / s.control.outer_rate
     if s.control.outer_rate > s.physics.rate or not math.isclose(ratio, round(ratio), abs_tol=1e-9):
         raise ScenarioError(
@@ -222,38 +245,54 @@ def check_consistency(s: Scenario) -> None:
             f"output.record_rate: must be <= physics.rate ({s.physics.rate:g} Hz) "
             f"(got {s.output.record_rate:g})"
         )
-    if is_spec(s.control.rate_controller):
-        try:
-            rate_law(s.control.rate_controller, dict(s.rate_params), s.vehicle,
-                     1.0 / s.physics.rate)
-        except PluginError as exc:
-            raise ScenarioError(str(exc)) from None
-    elif s.rate_params:
-        raise ScenarioError(f"rate_params: only a user rate controller takes it (control."
-                            f"rate_controller is {s.control.rate_controller!r})")
-    if is_spec(s.leader.trajectory):
-        try:
-            user_trajectory(s.leader.trajectory, dict(s.trajectory_params))
-        except PluginError as exc:
-            raise ScenarioError(str(exc)) from None
-    elif s.trajectory_params:
-        raise ScenarioError(f"trajectory_params: only a user leader path takes it (leader."
-                            f"trajectory is {s.leader.trajectory!r})")
+
+
+def _check_user_laws(s: Scenario) -> None:
+    """Each user law named loads, has its contract and runs once; a law's table needs it."""
+    laws = (
+        (s.control.rate_controller, s.rate_params, "rate_params", "control.rate_controller",
+         lambda: rate_law(s.control.rate_controller, dict(s.rate_params), s.vehicle,
+                          1.0 / s.physics.rate)),
+        (s.leader.trajectory, s.trajectory_params, "trajectory_params", "leader.trajectory",
+         lambda: user_trajectory(s.leader.trajectory, dict(s.trajectory_params))),
+        (s.formation.law, s.formation_params, "formation_params", "formation.law",
+         lambda: formation_law(s.formation.law, dict(s.formation_params), s.formation,
+                               s.followers)),
+    )
+    for name, table, table_name, key, build in laws:
+        if is_spec(name):
+            try:
+                build()
+            except PluginError as exc:
+                raise ScenarioError(str(exc)) from None
+        elif table:
+            raise ScenarioError(f"{table_name}: only a user law named in {key} takes it "
+                                f"({key} is {name!r})")
+
+
+def _check_shape(s: Scenario) -> None:
+    """The followers fit the built-in shape at its spacing."""
     f = s.formation
     if f.law == "wedge":
         _check_wedge(f)
-    elif f.plane == "horizontal" and not ring_fits(s.followers, f.radius, f.spacing):
+    elif f.law == "ring" and f.plane == "horizontal" and not ring_fits(s.followers, f.radius,
+                                                                        f.spacing):
         raise ScenarioError(
             f"formation.radius: {s.followers} followers at spacing {f.spacing:g} m need "
             f"radius >= {min_ring_radius(s.followers, f.spacing):.4g} m (got {f.radius:g})"
         )
-    if f.law == "ring" and f.plane == "3d" and s.followers > _sphere_capacity(f.radius, f.spacing):
+    if f.law == "ring" and f.plane == "3d" and s.followers > _sphere_capacity(f.radius,
+                                                                              f.spacing):
         raise ScenarioError(
             f"followers: a sphere of radius {f.radius:g} m holds at most "
             f"{_sphere_capacity(f.radius, f.spacing)} followers at spacing {f.spacing:g} m "
             f"(got {s.followers})"
         )
-    i = s.initial
+
+
+def _check_start(s: Scenario) -> None:
+    """The start layout leaves 1.2 L between the followers."""
+    i, f = s.initial, s.formation
     if i.layout == "ring" and f.law == "wedge":
         _check_wedge_start(s)
     elif i.layout == "ring" and s.followers > 1:
@@ -265,15 +304,6 @@ def check_consistency(s: Scenario) -> None:
                 f"{i.jitter:g} m need radius >= {need_r:.4g} m to start 1.2 L apart "
                 f"(got {i.radius:g})"
             )
-    bad = [b for b in s.failover.backups if b > s.followers]
-    if bad:
-        raise ScenarioError(
-            f"failover.backups: ids must be followers, integers in [1, {s.followers}] "
-            f"(got {bad[0]})"
-        )
-    ld = s.leader
-    if ld.trajectory == "waypoints" and len(ld.waypoints) < 2:
-        raise ScenarioError("leader.waypoints: needs at least 2 [t, x, y, z] rows for 'waypoints'")
 
 
 def _sphere_capacity(radius: float, spacing: float) -> int:

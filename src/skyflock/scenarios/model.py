@@ -128,6 +128,7 @@ class Scenario:
     pid: PidParams = field(default_factory=PidParams)
     rate_params: tuple[tuple[str, Any], ...] = ()  # a user rate controller's [rate_params]
     trajectory_params: tuple[tuple[str, Any], ...] = ()  # a user leader path's table
+    formation_params: tuple[tuple[str, Any], ...] = ()  # a user formation law's table
     formation: FormationParams = field(default_factory=FormationParams)
     leader: LeaderParams = field(default_factory=LeaderParams)
     initial: InitialParams = field(default_factory=InitialParams)
@@ -152,7 +153,7 @@ class Scenario:
         return d
 
 
-FREE_TABLES = ("rate_params", "trajectory_params")  # user laws' own tables, by name
+FREE_TABLES = ("rate_params", "trajectory_params", "formation_params")  # user laws' tables
 
 
 def _plain(v: Any) -> Any:

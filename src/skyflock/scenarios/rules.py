@@ -303,7 +303,8 @@ RULES: dict[str, Any] = {
     "formation.damping_mode": Choice(("absolute", "relative")),
     "formation.plane": Choice(("horizontal", "3d")),
     "formation.altitude_offset": Num(-1e4, 1e4),
-    "formation.law": Choice(("ring", "wedge")),
+    "formation.law": LawName(("ring", "wedge")),
+    "formation_params": FreeTable(),
     "formation.wedge_angle_deg": Num(5.0, 85.0),
     # [leader]
     "leader.trajectory": LawName(("hover", "line", "circle", "semicircle", "waypoints")),

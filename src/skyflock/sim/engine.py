@@ -41,7 +41,7 @@ from ..trajectories import Trajectory
 from .inner_loop import F_BAD_TORQUE, InnerBuffers, inner_buffers, inner_params
 from .neighbours import Grid, repulsion_per_receiver
 from .outer_loop import outer_params
-from .plugins import loops_for
+from .plugins import loops_for, user_laws
 from .result import Result, close_transport, comm_summary
 from .setup import build_trajectory, initial_state, step_counts
 from .tick_loop import (
@@ -185,7 +185,7 @@ def simulate(s: Scenario, transport: Transport | None = None,
     ib, ob = inner_buffers(s, initial_state(s, traj)), _outer_buffers(s)
     rec = _records(0, s.vehicles, s.followers)
     ideal = isinstance(transport, IdealTransport)
-    loops = loops_for(s)
+    loops, user = loops_for(s), user_laws(s, ib.state)
     chunk = max(1, CHUNK_VEHICLE_STEPS // (s.vehicles * p.outer_div)) if ideal else 1
     exit_status = "completed"
     try:
@@ -196,7 +196,7 @@ def simulate(s: Scenario, transport: Transport | None = None,
             refs = _references(traj, k, chunk, p.outer_div, p.steps, dt)
             rec = _reserve(rec, min(n_rec, int(ob.step[S_REC]) + chunk * p.outer_div
                                     // p.rec_div + 2), n_rec)
-            status = loops.run_ticks(p, refs, chunk, not ideal, ib, ob, rec)
+            status = loops.run_ticks(p, user, refs, chunk, not ideal, ib, ob, rec)
             if progress is not None and ob.step[S_REC] > 0:
                 progress(float(rec.t[ob.step[S_REC] - 1]))
             if status == COMPLETED:

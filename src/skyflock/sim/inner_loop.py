@@ -76,7 +76,6 @@ class InnerParams(NamedTuple):
     l1: L1Gains  # L1 design (its omega = I_M^-1 also defines sigma(t) for the baseline)
     baseline: BaselineGains  # the non-adaptive rate loop
     pid: PidGains  # the PID rate loop
-    user: tuple  # a user rate controller's gains (NoUserLaw without one)
     rate_law: int  # the rate controller: RATE_L1, RATE_BASELINE, RATE_PID or RATE_USER
     use_l1: bool  # rate_law == RATE_L1 (the L1 diagnostics are recorded)
     disturbance: Vec3  # unmodelled body torque added to the rotors' [N m]
@@ -92,7 +91,6 @@ class InnerBuffers(NamedTuple):
     euler_des: Array  # (N, 3) desired attitude [rad]
     ctrl: L1State  # the L1 state (unused by the others, whose x_tilde stays 0)
     pid: PidState  # the PID state (unused by the others)
-    user: Any  # numba.typed.List of a user rate controller's per-vehicle states
     applied: Array  # (N, 3) torque the rotors produced at the last step [N m]
     sigma_prev: Array  # (N, 3) true sigma(t) at the last step [rad/s^2]
     flags: NDArray[np.int64]  # (3,) a step has run (applied is valid), sigma_prev is valid,
@@ -114,12 +112,12 @@ def user_law(s: Scenario) -> tuple[Any, Any]:
 def inner_params(s: Scenario) -> InnerParams:
     q = s.vehicle
     dt = 1.0 / s.physics.rate
-    law, user = user_law(s)
+    law, _ = user_law(s)
     return InnerParams(
         quad=model(q), cascade=cascade_gains(s.control),
         l1=l1_gains(design(s.l1, q.inertia, dt)),
         baseline=baseline_gains(s.l1.reference_pole, q.inertia, q.drag_rotational),
-        pid=pid_gains(s.pid, q.inertia, dt), user=user,
+        pid=pid_gains(s.pid, q.inertia, dt),
         rate_law=RATE_USER if law is not None else RATE_LAWS[s.control.rate_controller],
         use_l1=s.control.rate_controller == "l1",
         disturbance=tuple(float(t) for t in s.uncertainty.torque), dt=dt,  # type: ignore[arg-type]
@@ -135,20 +133,26 @@ def inner_buffers(s: Scenario, state: Array) -> InnerBuffers:
             s.vehicle.inertia * (1.0 + s.uncertainty.inertia), (n, 1)),
         thrust=np.full(n, s.vehicle.hover_thrust), euler_des=np.array(state[:, EULER]),
         ctrl=initial_state(state[:, RATES]), pid=pid_initial_state(state[:, RATES]),
-        applied=z.copy(), sigma_prev=z.copy(), user=_user_states(s, state),
+        applied=z.copy(), sigma_prev=z.copy(),
         flags=np.zeros(3, dtype=np.int64), first_x_tilde=z.copy(), first_theta=z.copy(),
         first_sigma_hat=z.copy(), first_sigma=z.copy(),
     )
 
 
-def _user_states(s: Scenario, state: Array) -> Any:
-    """Each vehicle's user rate controller state, in a ``numba.typed.List`` (without a user
-    law: one unused float, which types the loop's never-taken branch)."""
+def user_rate(s: Scenario, state: Array) -> tuple[Any, Any]:
+    """(gains, per-vehicle states) of the scenario's user rate controller for the swarm
+    ``state`` (N, 12): the states in a ``numba.typed.List``; without a user law (NoUserLaw,
+    one unused float), which types the loop's never-taken branch.
+
+    They travel apart from InnerParams and InnerBuffers, and only into the copies of the loops
+    compiled for the law (``sim/plugins.py``): Numba's cache index of a built-in function
+    names every type it was compiled for, and an index naming a user's module could not be
+    read where that module is not importable."""
     law, gains = user_law(s)
     if law is None:
-        return np.zeros(1)
-    return typed_list([law.initial(gains, (float(r[9]), float(r[10]), float(r[11])))
-                       for r in state])
+        return gains, np.zeros(1)
+    return gains, typed_list([law.initial(gains, (float(r[9]), float(r[10]), float(r[11])))
+                              for r in state])
 
 
 @njit(cache=True, inline="always")
@@ -193,10 +197,11 @@ def _write_pid(integral, accel, rate_prev, tau, v, s):
 
 
 @njit(cache=True)
-def inner_steps(p, b, n_steps, advance_last):
+def inner_steps(p, b, rate_user, n_steps, advance_last):
     """Advance the swarm by ``n_steps`` physics steps (the last one only controlled, not
     integrated, unless ``advance_last``); returns the largest |x~|_inf [rad/s], |sigma|
-    [rad/s^2] and |d sigma/dt| [rad/s^3] of the steps.
+    [rad/s^2] and |d sigma/dt| [rad/s^3] of the steps. ``rate_user``: (gains, states) of a
+    user rate controller (``user_rate``).
 
     The records' arrays are taken out once, here: an array read out of a tuple inside the
     loop is reference-counted at every use, which measured ten times slower.
@@ -205,7 +210,7 @@ def inner_steps(p, b, n_steps, advance_last):
     applied, sigma_prev, flags = b.applied, b.sigma_prev, b.flags
     x_hat, theta, sigma, u, x_tilde, tau_l1 = b.ctrl
     integral, accel, rate_prev, tau_pid = b.pid
-    user = b.user
+    user_gains, user = rate_user
     first_xt, first_th, first_sh, first_sg = (b.first_x_tilde, b.first_theta,
                                               b.first_sigma_hat, b.first_sigma)
     k1, work = np.empty(12), np.empty((4, 12))  # scratch of the laws, aliasing no input
@@ -228,7 +233,8 @@ def inner_steps(p, b, n_steps, advance_last):
                                      rates, rr, applied_v, has_applied)
                 _write_pid(integral, accel, rate_prev, tau_pid, v, pc)
             elif p.rate_law == RATE_USER:
-                us, tau = user_rate_update(p.user, user[v], rates, rr, applied_v, has_applied)
+                us, tau = user_rate_update(user_gains, user[v], rates, rr, applied_v,
+                                           has_applied)
                 user[v] = us
                 if not (math.isfinite(tau[0]) and math.isfinite(tau[1])
                         and math.isfinite(tau[2])):
@@ -307,6 +313,7 @@ class InnerLoop:
         self._steps = loops_for(s).inner_steps
         self._design = design(s.l1, s.vehicle.inertia, self.dt)
         self.buffers = inner_buffers(s, state)
+        self.rate_user = user_rate(s, state)
         self.yaw = np.full(state.shape[0], math.radians(s.leader.yaw_deg))
 
     @property
@@ -351,7 +358,7 @@ class InnerLoop:
         ``advance_last``); returns the new state and the steps' diagnostics."""
         b = self.buffers
         b.state[:] = state
-        pe, smax, srate = self._steps(self.params, b, n, advance_last)
+        pe, smax, srate = self._steps(self.params, b, self.rate_user, n, advance_last)
         info = StepInfo(b.first_x_tilde.copy(), b.first_theta.copy(), b.first_sigma_hat.copy(),
                         b.first_sigma.copy(), pe, smax, srate)
         return b.state.copy(), info

@@ -85,6 +85,8 @@ def repulsion(pos, kdim, spacing, gain, out, cells, heads, nxt):
     _scan(pos, kdim, cells, heads, nxt, True, spacing, gain, out)
 
 
+# long: a compiled kernel takes its arrays one by one (an array read out of a tuple in a loop
+# is reference-counted at every use: ten times slower, measured)
 @njit(cache=True)
 def _scan(pos, kdim, cells, heads, nxt, forces, spacing, gain, out):
     """Visit every pair in the same or adjacent cells of the built grid: add its repulsion to

@@ -9,7 +9,7 @@ agent flying one vehicle).
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -18,10 +18,19 @@ from ..comms.contracts import SwarmView
 from ..control.cascade import CascadeGains, cascade_gains, position_pd
 from ..control.failsafe import FailsafeGains, failsafe_acceleration, failsafe_gains, guard_update
 from ..dynamics.quadrotor import QuadrotorModel, model
-from ..formation.potentials import FormationGains, follower_acceleration, formation_gains
+from ..formation.laws import formation_law
+from ..formation.potentials import (
+    FormationGains,
+    finite_vec,
+    formation_gains,
+    formation_pull,
+    shaped_acceleration,
+)
 from ..jit import njit
+from ..plugins import is_spec
 from ..scenarios.model import Scenario
 from ..vec3 import row, store, store_row
+from .inner_loop import NoUserLaw
 from .neighbours import repulsion_per_receiver
 
 Array = NDArray[np.float64]
@@ -32,17 +41,35 @@ class OuterParams(NamedTuple):
 
     quad: QuadrotorModel
     cascade: CascadeGains
-    formation: FormationGains
+    formation: FormationGains  # the repulsion, damping and altitude hold of eq. (27)
     failsafe: FailsafeGains
+    formation_user: bool  # a user formation law gives the shape's pull (its gains travel
+    #                       apart, see inner_loop.user_rate)
 
 
 def outer_params(s: Scenario) -> OuterParams:
     fs = s.failsafe
+    law, _ = user_formation_law(s)
     return OuterParams(
         quad=model(s.vehicle), cascade=cascade_gains(s.control),
         formation=formation_gains(s.formation),
         failsafe=failsafe_gains(fs.timeout, fs.action, fs.land_speed, 1.0 / s.control.outer_rate),
+        formation_user=law is not None,
     )
+
+
+def user_formation_law(s: Scenario) -> tuple[Any, Any]:
+    """(law, gains) of the scenario's user formation law, or (None, NoUserLaw)."""
+    if not is_spec(s.formation.law):
+        return None, NoUserLaw(0.0)
+    return formation_law(s.formation.law, dict(s.formation_params), s.formation, s.followers)
+
+
+@njit(cache=True, inline="always")
+def user_formation_pull(g, i, x, leader_pos, leader_vel):
+    """Stands for a user's ``FormationLaw.pull`` in this module's loop (never called there);
+    the loops compiled for a user law (``sim/plugins.py``) have the law's pull in its place."""
+    return (0.0, 0.0, 0.0)
 
 
 @njit(cache=True)
@@ -54,19 +81,26 @@ def leader_command(p, x, ref, a_des):
 
 
 @njit(cache=True)
-def follower_commands(p, state, first_id, leader, rep, lost, hold, a_des):
+def follower_commands(p, user, state, first_id, leader, rep, guard, a_des):
     """Rows 1.. of ``a_des``: eq. (27) for the followers in formation, the failsafe PD to the
     held point for those ``lost``. Row i + 1 is follower ``first_id + i``; ``leader`` =
     (position, velocity, acceleration), each (F, 3): what each follower knows of the leader;
-    ``rep`` (F, 3) each one's summed repulsion."""
+    ``rep`` (F, 3) each one's summed repulsion; ``guard`` = (lost (F,), hold (F, 3)), the
+    failsafe's state; ``user`` a user formation law's gains."""
     lp, lv, la = leader
+    lost, hold = guard
     for i in range(rep.shape[0]):
         x = state[i + 1]
         if lost[i]:
             u = failsafe_acceleration(x, row(hold, i), p.failsafe, p.cascade)
         else:
-            u = follower_acceleration(x, first_id + i, row(lp, i), row(lv, i), row(la, i),
-                                      row(rep, i), p.formation, p.cascade)
+            lpi, lvi = row(lp, i), finite_vec(row(lv, i))
+            if p.formation_user:
+                pull = user_formation_pull(user, first_id + i, x, lpi, lvi)
+            else:
+                pull = formation_pull(x, first_id + i, lpi, lvi, p.formation)
+            u = shaped_acceleration(x, pull, lpi, lvi, row(la, i), row(rep, i), p.formation,
+                                    p.cascade)
         store_row(a_des, i + 1, u)
 
 
@@ -94,9 +128,12 @@ class FollowerGuard:
 
 
 def follower_acceleration_of(p: OuterParams, fstate: Array, view: SwarmView,
-                             guard: FollowerGuard, first_id: int = 1) -> Array:
+                             guard: FollowerGuard, first_id: int = 1,
+                             commands: Any = None, user: Any = None) -> Array:
     """Desired accelerations (F, 3) of followers ``first_id``.. in states ``fstate`` (F, 12)
-    given what the transport's ``view`` says of the leader and the peers."""
+    given what the transport's ``view`` says of the leader and the peers (``commands``: the
+    compiled ``follower_commands`` to use, a copy with a user formation law's pull, and
+    ``user`` that law's gains)."""
     f = fstate.shape[0]
     pos = np.ascontiguousarray(fstate[:, 0:3], dtype=float)
     peers = np.asarray(view.peer_position, dtype=float)
@@ -112,7 +149,8 @@ def follower_acceleration_of(p: OuterParams, fstate: Array, view: SwarmView,
     c = np.ascontiguousarray
     leader = (c(view.leader_position, dtype=float), c(view.leader_velocity, dtype=float),
               c(view.leader_acceleration, dtype=float))
-    follower_commands(p, state, first_id, leader, rep, guard.lost, guard.hold_pos, a_des)
+    (commands or follower_commands)(p, NoUserLaw(0.0) if user is None else user, state,
+                                    first_id, leader, rep, (guard.lost, guard.hold_pos), a_des)
     return a_des[1:]
 
 

@@ -1,11 +1,13 @@
-"""The compiled loops for a scenario: the built-in ones, or copies with a user's rate law.
+"""The compiled loops for a scenario: the built-in ones, or copies with a user's laws.
 
 A user rate controller's ``update`` is compiled into the loops in place of the stand-in
-``inner_loop.user_rate_update``: ``inner_steps`` and ``run_ticks`` (which calls it) are
-compiled a second time with that one name rebound (``skyflock.jit.recompiled``), cached in
-a folder of their own named after a digest of the law's module, so an edited law is
-recompiled and different laws never share a cache entry. A plain-Python ``update`` is
-compiled with Numba when it can be; one that cannot stops with one line before the run.
+``inner_loop.user_rate_update``, a user formation law's ``pull`` and ``error`` in place of
+``outer_loop.user_formation_pull`` and ``tick_loop.user_formation_error``: the functions on
+the way from ``run_ticks`` to the stand-ins are compiled a second time with those names
+rebound (``skyflock.jit.recompiled``), cached in a folder of their own named after a digest
+of the laws' modules, so an edited law is recompiled and different laws never share a cache
+entry. Plain-Python functions are compiled with Numba when they can be; loading the
+scenario already refused the ones that cannot.
 """
 
 from __future__ import annotations
@@ -16,9 +18,9 @@ from pathlib import Path
 from typing import Any, NamedTuple
 
 from ..jit import CACHE_DIR, HAVE_NUMBA, njit, recompiled
-from ..plugins import PluginError, load_object
+from ..plugins import PluginError
 from ..scenarios.model import Scenario
-from . import inner_loop, tick_loop
+from . import inner_loop, outer_loop, tick_loop
 from .inner_loop import user_law
 
 
@@ -27,14 +29,17 @@ class Loops(NamedTuple):
 
     inner_steps: Any  # sim.inner_loop.inner_steps or its copy
     run_ticks: Any  # sim.tick_loop.run_ticks or its copy
+    follower_commands: Any  # sim.outer_loop.follower_commands or its copy (agents)
 
 
-BUILTIN = Loops(inner_loop.inner_steps, tick_loop.run_ticks)
-_MADE: dict[tuple[str, str], Loops] = {}
+BUILTIN = Loops(inner_loop.inner_steps, tick_loop.run_ticks, outer_loop.follower_commands)
+_MADE: dict[tuple[str, ...], Loops] = {}
 
 
 def _digest(law: Any) -> str:
     """A digest of the source file that defines ``law`` (its class or module)."""
+    if law is None:
+        return "-"
     try:
         text = Path(inspect.getfile(law)).read_bytes()
     except (OSError, TypeError):
@@ -42,29 +47,51 @@ def _digest(law: Any) -> str:
     return hashlib.sha256(text).hexdigest()[:16]
 
 
-def _compiled_update(law: Any, spec: str) -> Any:
-    update = law.update
-    if not HAVE_NUMBA or hasattr(update, "py_func"):
-        return update
+def _compiled(f: Any, what: str) -> Any:
+    """A user law's function as a compiled one (it is already, or plain Numba-able code)."""
+    if not HAVE_NUMBA or hasattr(f, "py_func"):
+        return f
     try:
-        return njit(cache=False)(update)
+        return njit(cache=False)(f)
     except Exception as exc:  # Numba refuses in many ways: one line
-        raise PluginError(f"control.rate_controller: {spec!r}: update cannot be compiled "
-                          f"({type(exc).__name__})") from None
+        raise PluginError(f"{what} cannot be compiled ({type(exc).__name__})") from None
+
+
+def _make(rate: Any, shape: Any, cache: Path) -> Loops:
+    """Copies of the loops calling the user rate law ``rate`` and formation law ``shape``
+    (None: the built-in), cached in ``cache``."""
+    steps, commands = inner_loop.inner_steps, outer_loop.follower_commands
+    ticks: dict[str, Any] = {}
+    if rate is not None:
+        steps = recompiled(steps, {"user_rate_update": _compiled(rate.update, "update")},
+                           cache)
+        ticks["inner_steps"] = steps
+    if shape is not None:
+        commands = recompiled(commands, {"user_formation_pull": _compiled(shape.pull, "pull")},
+                              cache)
+        ticks["_outer_tick"] = recompiled(tick_loop._outer_tick,
+                                          {"follower_commands": commands}, cache)
+        ticks["_record_before"] = recompiled(
+            tick_loop._record_before, {"user_formation_error": _compiled(shape.error, "error")},
+            cache)
+    return Loops(steps, recompiled(tick_loop.run_ticks, ticks, cache), commands)
 
 
 def loops_for(s: Scenario) -> Loops:
-    """The loops that fly ``s`` (copies compiled with its user rate law, if it names one)."""
-    law, _ = user_law(s)
-    if law is None:
+    """The loops that fly ``s`` (copies compiled with its user laws, if it names any)."""
+    rate, _ = user_law(s)
+    shape, _ = outer_loop.user_formation_law(s)
+    if rate is None and shape is None:
         return BUILTIN
-    spec = s.control.rate_controller
-    key = (spec, _digest(law))
+    key = (s.control.rate_controller, _digest(rate), s.formation.law, _digest(shape))
     if key not in _MADE:
-        obj = load_object(spec, "control.rate_controller")
-        cache = CACHE_DIR / f"rate-law-{key[1]}"
-        steps = recompiled(inner_loop.inner_steps,
-                           {"user_rate_update": _compiled_update(obj, spec)}, cache)
-        _MADE[key] = Loops(steps, recompiled(tick_loop.run_ticks, {"inner_steps": steps},
-                                             cache))
+        digest = hashlib.sha256("|".join(key).encode()).hexdigest()[:16]
+        _MADE[key] = _make(rate, shape, CACHE_DIR / f"user-laws-{digest}")
     return _MADE[key]
+
+
+def user_laws(s: Scenario, state: Any) -> tuple[Any, Any, Any]:
+    """(rate gains, rate states, formation gains) of the user laws of ``s`` for the swarm
+    ``state`` (NoUserLaw stand-ins for the built-ins): ``run_ticks``' ``user``."""
+    rate_gains, rate_states = inner_loop.user_rate(s, state)
+    return rate_gains, rate_states, outer_loop.user_formation_law(s)[1]

@@ -130,28 +130,40 @@ def _ideal_view(p, t, state, ob):
 
 
 @njit(cache=True)
-def _outer_tick(p, ref, state, ib, ob):
+def _outer_tick(p, user, ref, state, ib, ob):
     """The laws of one outer tick: leader PD, guard, followers, thrust and attitude."""
     leader_command(p.outer, state[0], ref, ob.a_des[0])
     _follower_positions(state, ob.fpos)
     guard_update(p.outer.failsafe, ob.fpos, ob.age, ob.lost, ob.hold, ob.modes,
                  ob.totals[T_FAILSAFE:T_FAILSAFE + 1])
-    follower_commands(p.outer, state, 1, (ob.lp, ob.lv, ob.la), ob.rep, ob.lost, ob.hold,
-                      ob.a_des)
+    follower_commands(p.outer, user, state, 1, (ob.lp, ob.lv, ob.la), ob.rep,
+                      (ob.lost, ob.hold), ob.a_des)
     set_acceleration(p.inner, state, ob.a_des, ob.yaw, ib.thrust, ib.euler_des)
 
 
+@njit(cache=True, inline="always")
+def user_formation_error(g, i, x, leader):
+    """Stands for a user's ``FormationLaw.error`` in this module's loop (never called there);
+    the loops compiled for a user law (``sim/plugins.py``) have the law's error instead."""
+    return 0.0
+
+
 @njit(cache=True)
-def _record_before(p, n, t, ref_pos, sep, ib, ob, rec):
-    """The sample of step t taken before its physics step: state, modes, geometry."""
+def _record_before(p, user, n, sample, ib, ob, rec):
+    """Record n, taken before its physics step: ``sample`` = (t, reference position, closest
+    pair) and the state, modes, formation errors (``user``: a user formation law's gains)."""
+    t, ref_pos, sep = sample
     state = ib.state
     rec.t[n] = t
     rec.x[n] = state
     rec.ref[n] = ref_pos
     rec.mode[n] = ob.modes
-    rad = rec.rad
+    rad, o = rec.rad, p.outer
     for i in range(rad.shape[1]):
-        rad[n, i] = radius_error(state[i + 1], i + 1, state[0], p.outer.formation)
+        if o.formation_user:
+            rad[n, i] = user_formation_error(user, i + 1, state[i + 1], state[0])
+        else:
+            rad[n, i] = radius_error(state[i + 1], i + 1, state[0], o.formation)
     attitude_errors(state, ib.euler_des, n, rec.att)
     rec.sep[n] = sep
 
@@ -183,15 +195,17 @@ def _totals(ob, pe, smax, srate):
 
 
 @njit(cache=True)
-def run_ticks(p, refs, max_ticks, external, ib, ob, rec):
+def run_ticks(p, user, refs, max_ticks, external, ib, ob, rec):
     """Run from step ``ob.step[S_STEP]`` for at most ``max_ticks`` outer ticks (``refs``
     (max_ticks, 9): the leader's reference at each); return the status.
 
     PAUSED: stopped before the next tick (its view comes from outside, or the chunk is
     full); COMPLETED: the last step was recorded; DIVERGED; BAD_TORQUE: a user rate law
     gave a non-finite torque (``ib.flags``: which vehicle). ``external``: lp/lv/la/age/rep
-    of ``ob`` hold a transport's view for the first tick.
+    of ``ob`` hold a transport's view for the first tick. ``user`` = (rate gains, rate
+    states, formation gains) of user laws (``plugins.user_laws``).
     """
+    rate_gains, rate_states, shape_gains = user
     dt, nf = p.inner.dt, ib.state.shape[0] - 1
     ticks = 0
     ref_pos = refs[0, 0:3].copy()
@@ -205,7 +219,7 @@ def run_ticks(p, refs, max_ticks, external, ib, ob, rec):
             ref_pos[:] = refs[ticks, 0:3]
             if not external or ticks > 0:
                 _ideal_view(p, t, ib.state, ob)
-            _outer_tick(p, refs[ticks], ib.state, ib, ob)
+            _outer_tick(p, shape_gains, refs[ticks], ib.state, ib, ob)
             ticks += 1
             if nf > 1:
                 sep = _separation(p, ib.state, ob)
@@ -218,8 +232,10 @@ def run_ticks(p, refs, max_ticks, external, ib, ob, rec):
         if record:
             if nf > 1 and k % p.outer_div != 0:
                 sep = _separation(p, ib.state, ob)
-            _record_before(p, n, t, ref_pos, sep if nf > 1 else math.inf, ib, ob, rec)
-        pe, smax, srate = inner_steps(p.inner, ib, 1 if last else nxt_k - k, not last)
+            _record_before(p, shape_gains, n, (t, ref_pos, sep if nf > 1 else math.inf), ib, ob,
+                           rec)
+        pe, smax, srate = inner_steps(p.inner, ib, (rate_gains, rate_states),
+                                      1 if last else nxt_k - k, not last)
         _totals(ob, pe, smax, srate)
         if ib.flags[F_BAD_TORQUE] != 0:
             return BAD_TORQUE
