@@ -75,7 +75,24 @@ def paper_rows(quick: bool) -> tuple[list[Row], dict]:
     rows.append(Row("paper-fig3, in-process DDS (qos2, 100 Hz): real-time factor", drtf,
                     "x real time", "reference path (NumPy), same DDS", rdsim / rdwall, ">= 20",
                     check(drtf, ">=", 20.0)))
+    rows.append(_python_law_row(dur, quick, raw, rtf))
     return rows, raw
+
+
+PYTHON_LAW = "examples.python_rates:PythonPi"  # a plain-Python rate controller
+
+
+def _python_law_row(dur: float, quick: bool, raw: dict, builtin_rtf: float) -> Row:
+    """The paper scenario with a plain-Python rate controller, called at every physics step
+    of every vehicle from the compiled loop (after a warm-up run that compiles the loop)."""
+    over = [f"duration={dur}", f"control.rate_controller='{PYTHON_LAW}'"]
+    simulate(load("paper-fig3", [*over[1:], "duration=0.05"]))  # compile the loop once
+    wall, sim, _ = _timed(over, True, 1)
+    raw["paper_python_rate_law"] = {"duration": sim, "wall": wall, "law": PYTHON_LAW}
+    rtf = sim / wall
+    return Row(f"paper-fig3, ideal, plain-Python rate controller ({PYTHON_LAW}): real-time "
+               "factor", rtf, "x real time", "paper-fig3, ideal, built-in laws (same run)",
+               builtin_rtf, ">= 10", check(rtf, ">=", 10.0))
 
 
 def scaling_rows(quick: bool) -> tuple[list[Row], dict]:

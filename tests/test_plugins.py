@@ -76,27 +76,6 @@ def test_example_rate_controller_in_agents(tmp_path: Path) -> None:
 
 BAD_LAWS = {
     "nomethods": "class Law:\n    Params = None\n",
-    "numpyobj": textwrap.dedent("""
-        from dataclasses import dataclass
-        from typing import NamedTuple
-
-        @dataclass(frozen=True)
-        class P:
-            k: float = 1.0
-
-        class G(NamedTuple):
-            k: float
-
-        class Law:
-            Params = P
-            gains = staticmethod(lambda p, vehicle, dt: G(p.k))
-            initial = staticmethod(lambda g, rates: ())
-
-            @staticmethod
-            def update(g, s, rates, rate_ref, applied, has_applied):
-                import fractions  # nothing Numba can compile
-                return s, tuple(float(fractions.Fraction(0)) for _ in range(3))
-        """),
     "noparams": textwrap.dedent("""
         class Law:
             Params = dict
@@ -111,7 +90,6 @@ BAD_LAWS = {
     ("examples.rates:NdiRate", ["rate_params.gain=3"], "rate_params.gain: unknown key"),
     ("badlaws_nomethods:Law", [], "lacks the RateLaw method(s) gains, initial, update"),
     ("badlaws_noparams:Law", [], "Params must be a dataclass"),
-    ("badlaws_numpyobj:Law", [], "update cannot be compiled by Numba"),
     ("not a spec", [], "control.rate_controller: must be one of"),
 ])
 def test_a_bad_user_law_is_one_line_exit_2(tmp_path: Path, spec, overrides, message) -> None:
@@ -293,3 +271,20 @@ def test_builtin_caches_never_name_a_user_module(tmp_path: Path) -> None:
     for f in indexes:
         data = f.read_bytes()
         assert b"nanlaw" not in data and b"examples.laws" not in data, f
+
+
+@pytest.mark.slow
+def test_a_plain_python_rate_controller_flies_through_the_cli(tmp_path: Path) -> None:
+    """examples/python_rates.py:PythonPi, which Numba cannot compile, is called in Python from
+    the compiled loop at every step: the formation converges, as with the compiled PID."""
+    from examples.python_rates import PythonPi
+    from skyflock.control.plugins import compilable
+
+    s = load("paper-fig3", ["control.rate_controller='examples.python_rates:PythonPi'"])
+    assert not compilable(PythonPi, PythonPi.gains(PythonPi.Params(), s.vehicle, 1e-3))
+    out = tmp_path / "o"
+    p = _cli("run", "paper-fig3", "--out", str(out), "--no-plots", "--set", "duration=8",
+             "--set", "control.rate_controller=examples.python_rates:PythonPi")
+    assert p.returncode == 0, p.stderr
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["converged"] and m["exit_status"] == "completed"

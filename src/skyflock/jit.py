@@ -108,9 +108,10 @@ def typed_list(items: list[Any]) -> Any:
     return List(items)
 
 
-def recompiled(f: Any, replace: dict[str, Any], cache: Path) -> Any:
+def recompiled(f: Any, replace: dict[str, Any], cache: Path | None) -> Any:
     """A second compiled copy of the njit function ``f`` whose globals ``replace`` rebinds
-    (a law the copy calls instead of the one ``f`` calls), cached in its own folder."""
+    (a law the copy calls instead of the one ``f`` calls), cached in its own folder (None:
+    not cached, for a copy that calls Python)."""
     py = f.py_func
     g = dict(py.__globals__)
     g.update(replace)
@@ -119,6 +120,8 @@ def recompiled(f: Any, replace: dict[str, Any], cache: Path) -> Any:
     if not HAVE_NUMBA:
         copy.py_func = copy  # type: ignore[attr-defined]  # as a Numba dispatcher has
         return copy
+    if cache is None:
+        return numba.njit(cache=False, error_model="numpy")(copy)
     config: Any = numba.config  # its settings are set at run time, from the environment
     saved = config.CACHE_DIR
     config.CACHE_DIR = str(cache)
@@ -126,6 +129,20 @@ def recompiled(f: Any, replace: dict[str, Any], cache: Path) -> Any:
         return numba.njit(cache=True, error_model="numpy")(copy)
     finally:
         config.CACHE_DIR = saved
+
+
+def python_bridge(f: Callable[..., Any], sample: Any) -> Any:
+    """A compiled function that calls the plain-Python ``f`` (through Numba's object mode)
+    and returns what it returns, typed as ``sample`` (one of its results). Not cached: it
+    holds a Python object."""
+    out_type = numba.typeof(sample)
+
+    def call(*args: Any) -> Any:
+        with numba.objmode(out=out_type):
+            out = f(*args)
+        return out
+
+    return numba.njit(cache=False, error_model="numpy")(call)
 
 
 __all__ = ["CACHE_DIR", "HAVE_NUMBA", "njit", "recompiled", "source_digest", "typed_list"]

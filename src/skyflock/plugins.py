@@ -67,6 +67,19 @@ def make_params(obj: Any, table: Mapping[str, Any], spec: str, table_name: str) 
         raise PluginError(f"{table_name}: {spec!r} refused its parameters ({exc})") from None
 
 
+def configured(spec: str, key: str, table: Mapping[str, Any], table_name: str,
+               methods: tuple[str, ...], contract: str, *context: Any) -> tuple[Any, Any]:
+    """(object, gains): the object ``spec`` names, checked to have ``Params`` and ``methods``,
+    and what its ``gains(params, *context)`` makes of the ``[table_name]`` table."""
+    obj = load_object(spec, key)
+    check_members(obj, spec, key, methods, contract)
+    params = make_params(obj, table, spec, table_name)
+    try:
+        return obj, obj.gains(params, *context)
+    except Exception as exc:  # a plug-in can fail in any way: report it on one line
+        raise PluginError(f"{key}: {spec!r}: gains() failed ({one_line(exc)})") from None
+
+
 def one_line(exc: BaseException) -> str:
     """``Type: first line of the message`` (at most 200 characters)."""
     text = str(exc).splitlines()[0][:200] if str(exc) else ""

@@ -1,14 +1,5 @@
-"""Nonlinear quadrotor model of eq. (1)-(7), vectorised over N vehicles.
-
-State layout, shape (N, 12), world z-up:
-    [0:3]  eta1      position x, y, z            [m]
-    [3:6]  eta1_dot  velocity                     [m/s]
-    [6:9]  eta2      Euler angles phi, theta, psi [rad] (ZYX, see rotations.py)
-    [9:12] v2        body rates p, q, r          [rad/s]
-
-Inputs are the four rotor forces f_i [N], shape (N, 4), held constant over a
-step (zero-order hold, as a motor command is). One vehicle is N = 1.
-"""
+"""The NumPy oracle of ``skyflock.dynamics.quadrotor``: the same equations over whole-swarm
+arrays. That module documents the model; the tests check the compiled laws against this."""
 
 from __future__ import annotations
 

@@ -1,28 +1,5 @@
-"""Potential-field formation law, eq. (26)-(50), for any number of followers.
-
-Each follower is driven as the double integrator of eq. (26), x_i'' = u_i, with
-eq. (27):
-    u_i = f_c,i + sum_j f_a,ij - b x_i'
-    f_c,i  = -grad V_c,i,  V_c,i  = 1/2 K_c (d_ci - r)^2,          d_ci = |xi_i - xi_c|
-    f_a,ij = -grad V_a,ij, V_a,ij = 1/2 K_a (d_ij - L)^2 if d_ij < L, d_ij = |xi_i - xi_j|
-Gradients (eq. 46 and eq. 50, corrected):
-    f_c,i  = -K_c (d_ci - r) / d_ci (xi_i - xi_c)
-    f_a,ij = -K_a (d_ij - L) / d_ij (xi_i - xi_j)   for d_ij < L (a push apart)
-The paper's eq. (50) adds the x and y components into one scalar
-((x_i - x_j)^T + (y_i - y_j)^T); the gradient is the vector (xi_i - xi_j) as
-above, and eq. (42) likewise sums the partial derivatives where the gradient
-stacks them.
-
-Damping: ``absolute`` is the paper's -b x_i' (it lags a moving leader by
-b |v_L| / K_c in steady state); ``relative`` damps the velocity relative to
-the leader and feeds the leader's acceleration forward,
-    u_i = f_c,i + sum_j f_a,ij - b (x_i' - x_L') + x_L'',
-which holds the ring on a moving leader.
-
-Neighbour search for the repulsion is O(N log N): a k-d tree
-(``scipy.spatial.cKDTree.query_pairs``) finds the pairs closer than L; for
-small swarms a dense pairwise computation is cheaper and gives the same sums.
-"""
+"""The NumPy oracle of ``skyflock.formation.potentials``: the same equations over whole-swarm
+arrays. That module documents the model; the tests check the compiled laws against this."""
 
 from __future__ import annotations
 

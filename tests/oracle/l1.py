@@ -1,43 +1,5 @@
-"""L1 adaptive controller on the rotational dynamics, eq. (9)-(22).
-
-Plant, written as eq. (11) with b = I and x = v2 (body rates):
-    x_dot = A_m x + omega u + theta |x|_inf + sigma
-The rotor torque is tau = I_M A_m x + u: the static state feedback
-u_m = I_M A_m x gives the model its Hurwitz A_m (Hovakimyan & Cao 2010,
-Sec. 2.1, u = u_m + u_ad), so f(t, x) of eq. (10) holds only the rotational
-drag, the gyroscopic terms and whatever the model gets wrong, and the
-adaptive part u = u_ad does not have to rebuild the whole response.
-State predictor, eq. (12):
-    xhat_dot = A_m xhat + omega u + thetahat |x|_inf + sigmahat
-Adaptation, eq. (17), with x~ = xhat - x:
-    thetahat_dot = Gamma Proj(thetahat, -|x|_inf P x~)
-    sigmahat_dot = Gamma Proj(sigmahat, -P x~)
-Control, eq. (22) with D(s) = 1/s:
-    u_dot = -k (omega u + mu_hat - k_g r),   mu_hat = thetahat |x|_inf + sigmahat
-which is u = -C(s)/omega (mu_hat - k_g r) with C(s) = omega k / (s + omega k).
-
-Discretisation (fixed step dt, all inputs held over the step):
-* the predictor and the filter are linear with held inputs and are advanced
-  by their exact zero-order-hold solutions (matrix exponential), so the
-  filter bandwidth omega k can be as high as one likes without any step-size
-  limit;
-* the predictor is driven by the torque the rotors really produced: the
-  caller passes it back at the next step (after allocation and motor
-  saturation) and the prediction is corrected by gam omega (applied - asked),
-  exact because the step is linear in the input, and the filter state
-  restarts from the torque applied (back-calculation anti-windup). Without
-  this, saturation shows up as a huge prediction error, winds the estimates
-  and the filter up, and with a heavier-than-modelled vehicle the attitude
-  falls into a limit cycle;
-* the adaptation is integrated with the prediction error of the *current*
-  sample (the predictor is advanced after the estimates are updated). With
-  this order the error/estimate loop has determinant e^{A_m dt} < 1 for any
-  Gamma, whereas forward Euler with the previous error has determinant
-  e^{A_m dt} + Gamma dt^2 |x|^2 lambda(P), which leaves the unit circle at
-  Gamma = 1e6 once |x| reaches a few rad/s;
-* after each step the estimates are clipped radially to their bound: the
-  continuous projection keeps them inside, a finite step may overshoot.
-"""
+"""The NumPy oracle of ``skyflock.control.l1``: the same equations over whole-swarm
+arrays. That module documents the model; the tests check the compiled laws against this."""
 
 from __future__ import annotations
 

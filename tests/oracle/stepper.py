@@ -15,6 +15,7 @@ from skyflock.comms.contracts import SwarmView
 from skyflock.control.modes import Mode
 from skyflock.dynamics import EULER, RATES, VEL
 from skyflock.scenarios.model import Scenario
+from skyflock.sim.inner_loop import StepInfo
 
 from .allocation import allocate
 from .cascade import position_pd, rate_reference, thrust_and_attitude
@@ -84,19 +85,6 @@ def follower_acceleration_reference(
         u[lost] = position_pd(fpos[lost], fvel[lost], guard.hold_pos[lost], target_vel, zero,
                               s.control)
     return u
-
-
-@dataclass(frozen=True)
-class StepInfo:
-    """Diagnostics of a run of physics steps (``first_*``: its first step)."""
-
-    first_x_tilde: Array  # (N, 3) prediction error at the first step [rad/s]
-    first_theta_hat: Array  # (N, 3) estimates before the first step's update
-    first_sigma_hat: Array  # (N, 3)
-    first_sigma: Array  # (N, 3) true sigma(t) at the first step
-    pe_max: float  # largest |x~|_inf over the run [rad/s]
-    sigma_max: float  # largest |sigma| [rad/s^2]
-    sigma_rate_max: float  # largest |d sigma/dt| [rad/s^3]
 
 
 class InnerLoop:

@@ -15,7 +15,9 @@ from typing import Any
 
 from ..dynamics.params import QuadrotorParams
 from ..jit import HAVE_NUMBA, njit
-from ..plugins import PluginError, check_members, load_object, make_params, one_line
+from ..plugins import PluginError, configured, one_line
+
+__all__ = ["BUILTIN_RATE_LAWS", "compilable", "rate_law", "try_once"]
 from .l1 import BaselineLaw, L1Law
 from .pid import PidLaw
 
@@ -41,14 +43,21 @@ def try_once(law: Any, gains: Any, spec: str) -> Any:
     if not (isinstance(out, tuple) and len(out) == 2 and _finite_vec(tuple(out[1]))):
         raise PluginError(f"{KEY}: {spec!r}: update must return (state, torque) with a finite "
                           f"3-tuple torque [N m] (got {out!r:.120})")
-    if HAVE_NUMBA and not hasattr(law.update, "py_func"):  # plain code: compiled in the loop
-        try:
-            njit(cache=False)(law.update)(gains, s0, z, z, z, False)
-        except Exception as exc:  # Numba refuses in many ways: report it on one line
-            raise PluginError(f"{KEY}: {spec!r}: update cannot be compiled by Numba "
-                              f"({type(exc).__name__}); a rate controller runs inside the "
-                              "compiled loop: write it over floats and tuples") from None
     return s0
+
+
+def compilable(law: Any, gains: Any) -> bool:
+    """Whether Numba compiles ``law.update`` (else the loop calls it in Python)."""
+    if not HAVE_NUMBA:
+        return False
+    if hasattr(law.update, "py_func"):
+        return True
+    z = (0.0, 0.0, 0.0)
+    try:
+        njit(cache=False)(law.update)(gains, law.initial(gains, z), z, z, z, False)
+    except Exception:  # Numba refuses in many ways: the Python path takes the law then
+        return False
+    return True
 
 
 def rate_law(spec: str, table: Mapping[str, Any], vehicle: QuadrotorParams,
@@ -56,12 +65,6 @@ def rate_law(spec: str, table: Mapping[str, Any], vehicle: QuadrotorParams,
     """(law, gains) of the user's rate controller ``spec`` ("package.module:Name") with the
     ``[rate_params]`` ``table``. (The built-in names take their parameters from their own
     tables, ``[l1]`` and ``[pid]``; their law objects are in ``BUILTIN_RATE_LAWS``.)"""
-    law = load_object(spec, KEY)
-    check_members(law, spec, KEY, METHODS, "RateLaw")
-    params = make_params(law, table, spec, "rate_params")
-    try:
-        gains = law.gains(params, vehicle, dt)
-    except Exception as exc:  # a plug-in can fail in any way: report it on one line
-        raise PluginError(f"{KEY}: {spec!r}: gains() failed ({one_line(exc)})") from None
+    law, gains = configured(spec, KEY, table, "rate_params", METHODS, "RateLaw", vehicle, dt)
     try_once(law, gains, spec)
     return law, gains

@@ -32,7 +32,7 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 
 from ..jit import HAVE_NUMBA, njit
-from ..plugins import PluginError, check_members, load_object, make_params, one_line
+from ..plugins import PluginError, configured, one_line
 from .potentials import FormationGains, FormationParams, formation_gains, shape_error, shape_pull
 
 KEY = "formation.law"
@@ -103,12 +103,7 @@ def _try(law: Any, gains: Any, spec: str) -> None:
 def formation_law(spec: str, table: Mapping[str, Any], formation: FormationParams,
                   followers: int) -> tuple[Any, Any]:
     """(law, gains) of the user formation law ``spec`` with its ``[formation_params]``."""
-    law = load_object(spec, KEY)
-    check_members(law, spec, KEY, ("gains", "pull", "error"), "FormationLaw")
-    params = make_params(law, table, spec, "formation_params")
-    try:
-        gains = law.gains(params, formation, followers)
-    except Exception as exc:  # a plug-in can fail in any way: report it on one line
-        raise PluginError(f"{KEY}: {spec!r}: gains() failed ({one_line(exc)})") from None
+    law, gains = configured(spec, KEY, table, "formation_params", ("gains", "pull", "error"),
+                            "FormationLaw", formation, followers)
     _try(law, gains, spec)
     return law, gains

@@ -196,6 +196,21 @@ def _write_pid(integral, accel, rate_prev, tau, v, s):
     store_row(tau, v, s.tau)
 
 
+@njit(cache=True, inline="always")
+def _finite3(t):
+    return math.isfinite(t[0]) and math.isfinite(t[1]) and math.isfinite(t[2])
+
+
+@njit(cache=True, inline="always")
+def _first_terms(l1, x_tilde, first_xt, first_th, first_sh, v):
+    """The first step's prediction error (L1: this step's; the others have no predictor,
+    x~ = 0, and no estimates)."""
+    store_row(first_xt, v, row(x_tilde, v) if l1 else ZERO)
+    if not l1:
+        store_row(first_th, v, ZERO)
+        store_row(first_sh, v, ZERO)
+
+
 @njit(cache=True)
 def inner_steps(p, b, rate_user, n_steps, advance_last):
     """Advance the swarm by ``n_steps`` physics steps (the last one only controlled, not
@@ -236,17 +251,13 @@ def inner_steps(p, b, rate_user, n_steps, advance_last):
                 us, tau = user_rate_update(user_gains, user[v], rates, rr, applied_v,
                                            has_applied)
                 user[v] = us
-                if not (math.isfinite(tau[0]) and math.isfinite(tau[1])
-                        and math.isfinite(tau[2])):
+                if not _finite3(tau):
                     flags[F_BAD_TORQUE] = v + 1  # stop here: the run says which and when
                     return pe_max, sig_max, sig_rate_max
             else:
                 tau = baseline_update(p.baseline, rates, rr)
-            if first:  # the baseline and PID have no predictor: x~ = 0 (L1: this step's)
-                store_row(first_xt, v, row(x_tilde, v) if p.rate_law == RATE_L1 else ZERO)
-                if p.rate_law != RATE_L1:
-                    store_row(first_th, v, ZERO)
-                    store_row(first_sh, v, ZERO)
+            if first:
+                _first_terms(p.rate_law == RATE_L1, x_tilde, first_xt, first_th, first_sh, v)
             applied_v, thr, om = mix(allocate(tau, thrust[v], p.quad), p.quad)
             store_row(applied, v, applied_v)
             torque, iv = add(applied_v, p.disturbance), row(inertia, v)

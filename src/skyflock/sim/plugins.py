@@ -17,7 +17,8 @@ import inspect
 from pathlib import Path
 from typing import Any, NamedTuple
 
-from ..jit import CACHE_DIR, HAVE_NUMBA, njit, recompiled
+from ..control.plugins import compilable
+from ..jit import CACHE_DIR, HAVE_NUMBA, njit, python_bridge, recompiled
 from ..plugins import PluginError
 from ..scenarios.model import Scenario
 from . import inner_loop, outer_loop, tick_loop
@@ -57,14 +58,26 @@ def _compiled(f: Any, what: str) -> Any:
         raise PluginError(f"{what} cannot be compiled ({type(exc).__name__})") from None
 
 
-def _make(rate: Any, shape: Any, cache: Path) -> Loops:
+def _rate_update(rate: Any, gains: Any) -> Any:
+    """The user rate law's update for the compiled loop: compiled, or (plain Python that
+    Numba cannot compile) called through a bridge into Python at every step."""
+    if compilable(rate, gains):
+        return _compiled(rate.update, "update")
+    z = (0.0, 0.0, 0.0)
+    sample = rate.update(gains, rate.initial(gains, z), z, z, z, False)
+    return python_bridge(rate.update, (sample[0], tuple(float(v) for v in sample[1])))
+
+
+def _make(rate: Any, rate_gains: Any, shape: Any, cache: Path | None) -> Loops:
     """Copies of the loops calling the user rate law ``rate`` and formation law ``shape``
-    (None: the built-in), cached in ``cache``."""
+    (None: the built-in), cached in ``cache`` (not cached if they call Python)."""
     steps, commands = inner_loop.inner_steps, outer_loop.follower_commands
     ticks: dict[str, Any] = {}
     if rate is not None:
-        steps = recompiled(steps, {"user_rate_update": _compiled(rate.update, "update")},
-                           cache)
+        update = _rate_update(rate, rate_gains)
+        if not compilable(rate, rate_gains):
+            cache = None  # a copy that calls Python is not cached
+        steps = recompiled(steps, {"user_rate_update": update}, cache)
         ticks["inner_steps"] = steps
     if shape is not None:
         commands = recompiled(commands, {"user_formation_pull": _compiled(shape.pull, "pull")},
@@ -79,14 +92,14 @@ def _make(rate: Any, shape: Any, cache: Path) -> Loops:
 
 def loops_for(s: Scenario) -> Loops:
     """The loops that fly ``s`` (copies compiled with its user laws, if it names any)."""
-    rate, _ = user_law(s)
+    rate, rate_gains = user_law(s)
     shape, _ = outer_loop.user_formation_law(s)
     if rate is None and shape is None:
         return BUILTIN
     key = (s.control.rate_controller, _digest(rate), s.formation.law, _digest(shape))
     if key not in _MADE:
         digest = hashlib.sha256("|".join(key).encode()).hexdigest()[:16]
-        _MADE[key] = _make(rate, shape, CACHE_DIR / f"user-laws-{digest}")
+        _MADE[key] = _make(rate, rate_gains, shape, CACHE_DIR / f"user-laws-{digest}")
     return _MADE[key]
 
 
