@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import os
 import subprocess
 import sys
@@ -288,3 +289,34 @@ def test_a_plain_python_rate_controller_flies_through_the_cli(tmp_path: Path) ->
     assert p.returncode == 0, p.stderr
     m = json.loads((out / "metrics.json").read_text())
     assert m["converged"] and m["exit_status"] == "completed"
+
+
+@pytest.mark.slow
+def test_the_pd_named_as_a_user_position_controller_flies_the_same_run() -> None:
+    """The built-in PD through the user-law path gives the built-in path's states exactly."""
+    a = simulate(load("paper-fig8", FAST))
+    b = simulate(load("paper-fig8", [*FAST,
+                                     "control.position_controller='skyflock.control.cascade:PdLaw'"]))
+    assert a.exit_status == b.exit_status == "completed"
+    assert np.array_equal(a.states, b.states)
+
+
+@pytest.mark.slow
+def test_example_position_controller_limits_the_leaders_speed(tmp_path: Path) -> None:
+    """examples/positions.py:SpeedLimited from `skyflock run`: a waypoint 20 m away is flown
+    at no more than its max_speed (the PD would go faster), and the run completes."""
+    out = tmp_path / "o"
+    args = ["run", "paper-fig3", "--out", str(out), "--no-plots", "--set", "duration=14",
+            "--set", "leader.trajectory=waypoints",
+            "--set", "leader.waypoints=[[0, 0, 0, 5], [1, 20, 0, 5]]",
+            "--set", "formation.damping_mode=relative"]
+    p = _cli(*args, "--set", "control.position_controller=examples.positions:SpeedLimited",
+             "--set", "position_params.max_speed=2")
+    assert p.returncode == 0, p.stderr
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["exit_status"] == "completed"
+    import csv
+    with open(out / "timeseries.csv") as fh:
+        speeds = [math.hypot(float(r["vx"]), float(r["vy"])) for r in csv.DictReader(fh)
+                  if r["vehicle"] == "0"]
+    assert 1.9 < max(speeds) <= 2.0 * 1.05

@@ -19,6 +19,7 @@ and the 12-number state of ``dynamics.quadrotor``) with their gains in one
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from typing import NamedTuple
@@ -136,3 +137,29 @@ def attitude_error(x, euler_des):
         e = wrap_angle(euler_des[a] - x[6 + a])
         s2 += e * e
     return math.sqrt(s2)
+
+
+@dataclass(frozen=True)
+class PdParams:
+    """The built-in PD's gains: those of [control] (kp, kd)."""
+
+    kp: float = 10.0  # [1/s^2]
+    kd: float = 10.0  # [1/s]
+
+
+@njit(cache=True, inline="always")
+def pd_accel(g, x, pos_ref, vel_ref, acc_ref):
+    """:func:`position_pd` in the ``PositionLaw`` form."""
+    return position_pd((x[0], x[1], x[2]), (x[3], x[4], x[5]), pos_ref, vel_ref, acc_ref, g)
+
+
+class PdLaw:
+    """The built-in PD position loop as a ``control.contracts.PositionLaw``."""
+
+    Params = PdParams
+
+    @staticmethod
+    def gains(params: PdParams, vehicle: object, cascade: CascadeParams) -> CascadeGains:
+        return cascade_gains(dataclasses.replace(cascade, kp=params.kp, kd=params.kd))
+
+    accel = staticmethod(pd_accel)

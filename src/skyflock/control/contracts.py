@@ -45,3 +45,23 @@ class RateLaw(Protocol):
 
     def update(self, gains: Any, state: Any, rates: Any, rate_ref: Any, applied: Any,
                has_applied: bool) -> tuple: ...
+
+
+@runtime_checkable
+class PositionLaw(Protocol):
+    """The leader's position controller (``control.position_controller``): the desired
+    acceleration for its reference, from which skyflock computes thrust and attitude.
+
+    ``Params`` (frozen dataclass, the ``[position_params]`` table); ``gains(params, vehicle,
+    cascade)`` (a NamedTuple; ``cascade``: the scenario's ``[control]`` gains and limits);
+    ``accel(gains, x, pos_ref, vel_ref, acc_ref) -> Vec3``: x the leader's 12-number state,
+    the reference position [m], velocity [m/s] and acceleration [m/s^2] as 3-tuples, world
+    frame; returns the desired acceleration [m/s^2]. Stateless, compiled into the control
+    loop (or plain Python Numba can compile). The failsafe's hold keeps the built-in PD.
+    """
+
+    Params: type
+
+    def gains(self, params: Any, vehicle: QuadrotorParams, cascade: Any) -> tuple: ...
+
+    def accel(self, gains: Any, x: Any, pos_ref: Any, vel_ref: Any, acc_ref: Any) -> tuple: ...

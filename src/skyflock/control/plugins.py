@@ -13,11 +13,13 @@ import math
 from collections.abc import Mapping
 from typing import Any
 
+import numpy as np
+
 from ..dynamics.params import QuadrotorParams
 from ..jit import HAVE_NUMBA, njit
 from ..plugins import PluginError, configured, one_line
 
-__all__ = ["BUILTIN_RATE_LAWS", "compilable", "rate_law", "try_once"]
+__all__ = ["BUILTIN_RATE_LAWS", "compilable", "position_law", "rate_law", "try_once"]
 from .l1 import BaselineLaw, L1Law
 from .pid import PidLaw
 
@@ -67,4 +69,29 @@ def rate_law(spec: str, table: Mapping[str, Any], vehicle: QuadrotorParams,
     tables, ``[l1]`` and ``[pid]``; their law objects are in ``BUILTIN_RATE_LAWS``.)"""
     law, gains = configured(spec, KEY, table, "rate_params", METHODS, "RateLaw", vehicle, dt)
     try_once(law, gains, spec)
+    return law, gains
+
+
+def position_law(spec: str, table: Mapping[str, Any], vehicle: QuadrotorParams,
+                 cascade: Any) -> tuple[Any, Any]:
+    """(law, gains) of the user position controller ``spec`` with its ``[position_params]``,
+    tried once on a vehicle at rest at its reference."""
+    key = "control.position_controller"
+    law, gains = configured(spec, key, table, "position_params", ("gains", "accel"),
+                            "PositionLaw", vehicle, cascade)
+    z = (0.0, 0.0, 0.0)
+    try:
+        out = law.accel(gains, np.zeros(12), z, z, z)
+    except Exception as exc:  # a plug-in can fail in any way: report it on one line
+        raise PluginError(f"{key}: {spec!r} failed on a vehicle at rest "
+                          f"({one_line(exc)})") from None
+    if not _finite_vec(tuple(out) if isinstance(out, tuple) else ()):
+        raise PluginError(f"{key}: {spec!r}: accel must return a finite 3-tuple [m/s^2] "
+                          f"(got {out!r:.80})")
+    if HAVE_NUMBA and not hasattr(law.accel, "py_func"):
+        try:
+            njit(cache=False)(law.accel)(gains, np.zeros(12), z, z, z)
+        except Exception as exc:  # Numba refuses in many ways: one line
+            raise PluginError(f"{key}: {spec!r}: accel cannot be compiled by Numba "
+                              f"({type(exc).__name__})") from None
     return law, gains

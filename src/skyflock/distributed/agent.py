@@ -47,6 +47,7 @@ from ..sim.outer_loop import (
     leader_acceleration_of,
     outer_params,
     user_formation_law,
+    user_position_law,
 )
 from ..sim.plugins import loops_for
 from ..sim.setup import build_trajectory, initial_state
@@ -177,6 +178,8 @@ class Agent:
         self.prm = outer_params(s)
         self.commands = loops_for(s).follower_commands
         self.user_formation = user_formation_law(s)[1]
+        self.leader_cmd = loops_for(s).leader_command
+        self.user_position = user_position_law(s)[1]
         self._sleep_until(origin + k0 * tick)
         status = "completed"
         # checkpoints spread over the swarm too (each rewrites the records so far)
@@ -354,7 +357,8 @@ class Agent:
     def _command(self, t: float, view: SwarmView | None, tick: float) -> None:
         if self.leading:
             self.ref = self.traj.sample(t)
-            self.a_des = leader_acceleration_of(self.prm, self.state, self.ref)
+            self.a_des = leader_acceleration_of(self.prm, self.state, self.ref,
+                                                self.leader_cmd, self.user_position)
         else:
             # only vehicle 0 has no reader (view None), and it always leads
             assert view is not None

@@ -86,6 +86,7 @@ def warm_kernels(s: Scenario) -> None:
         leader_acceleration_of,
         outer_params,
         user_formation_law,
+        user_position_law,
     )
     from ..sim.plugins import loops_for
     from ..sim.setup import build_trajectory, initial_state
@@ -101,7 +102,8 @@ def warm_kernels(s: Scenario) -> None:
     guard.update(st[:, 0:3], view.leader_age)
     commands, user = loops_for(s).follower_commands, user_formation_law(s)[1]
     inner.set_acceleration(st, follower_acceleration_of(prm, st, view, guard, 1, commands, user))
-    leader_acceleration_of(prm, full[0:1], (full[0, 0:3], full[0, 3:6], full[0, 3:6]))
+    leader_acceleration_of(prm, full[0:1], (full[0, 0:3], full[0, 3:6], full[0, 3:6]),
+                           loops_for(s).leader_command, user_position_law(s)[1])
     _, info = inner.run(st.copy(), 1)
     one = np.zeros((1, 1))  # the agents' record terms
     attitude_errors(st, inner.euler_des, 0, one)

@@ -14,7 +14,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from ..control.plugins import rate_law
+from ..control.plugins import position_law, rate_law
 from ..formation.laws import formation_law
 from ..formation.potentials import FormationParams, min_ring_radius, ring_fits
 from ..plugins import PluginError, is_spec
@@ -258,6 +258,10 @@ def _check_user_laws(s: Scenario) -> None:
         (s.formation.law, s.formation_params, "formation_params", "formation.law",
          lambda: formation_law(s.formation.law, dict(s.formation_params), s.formation,
                                s.followers)),
+        (s.control.position_controller, s.position_params, "position_params",
+         "control.position_controller",
+         lambda: position_law(s.control.position_controller, dict(s.position_params),
+                              s.vehicle, s.control)),
     )
     for name, table, table_name, key, build in laws:
         if is_spec(name):

@@ -30,6 +30,9 @@ class ControlParams(CascadeParams):
     # "l1" (paper), "baseline" (non-adaptive), "pid" (PX4 form) or a user's law,
     # "package.module:Name" (control/contracts.py), with its parameters in [rate_params]
     rate_controller: str = "l1"
+    # "pd" (the PD loop, kp and kd above) or a user's "package.module:Name"
+    # (control/contracts.py: PositionLaw), with its parameters in [position_params]
+    position_controller: str = "pd"
     outer_rate: float = 100.0  # position loop / formation law rate [Hz]
 
 
@@ -129,6 +132,7 @@ class Scenario:
     rate_params: tuple[tuple[str, Any], ...] = ()  # a user rate controller's [rate_params]
     trajectory_params: tuple[tuple[str, Any], ...] = ()  # a user leader path's table
     formation_params: tuple[tuple[str, Any], ...] = ()  # a user formation law's table
+    position_params: tuple[tuple[str, Any], ...] = ()  # a user position controller's table
     formation: FormationParams = field(default_factory=FormationParams)
     leader: LeaderParams = field(default_factory=LeaderParams)
     initial: InitialParams = field(default_factory=InitialParams)
@@ -153,7 +157,8 @@ class Scenario:
         return d
 
 
-FREE_TABLES = ("rate_params", "trajectory_params", "formation_params")  # user laws' tables
+FREE_TABLES = ("rate_params", "trajectory_params", "formation_params",
+               "position_params")  # user laws' own tables
 
 
 def _plain(v: Any) -> Any:

@@ -270,6 +270,8 @@ RULES: dict[str, Any] = {
     # [control]
     "control.rate_controller": LawName(("l1", "baseline", "pid")),
     "rate_params": FreeTable(),
+    "control.position_controller": LawName(("pd",)),
+    "position_params": FreeTable(),
     "control.outer_rate": Num(1.0, 10_000.0),
     "control.kp": Num(0.0, 1e4, lo_open=True),
     "control.kd": Num(0.0, 1e4, lo_open=True),

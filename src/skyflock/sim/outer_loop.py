@@ -17,6 +17,7 @@ from numpy.typing import NDArray
 from ..comms.contracts import SwarmView
 from ..control.cascade import CascadeGains, cascade_gains, position_pd
 from ..control.failsafe import FailsafeGains, failsafe_acceleration, failsafe_gains, guard_update
+from ..control.plugins import position_law
 from ..dynamics.quadrotor import QuadrotorModel, model
 from ..formation.laws import formation_law
 from ..formation.potentials import (
@@ -45,6 +46,7 @@ class OuterParams(NamedTuple):
     failsafe: FailsafeGains
     formation_user: bool  # a user formation law gives the shape's pull (its gains travel
     #                       apart, see inner_loop.user_rate)
+    position_user: bool  # a user position controller gives the leader's acceleration
 
 
 def outer_params(s: Scenario) -> OuterParams:
@@ -54,7 +56,7 @@ def outer_params(s: Scenario) -> OuterParams:
         quad=model(s.vehicle), cascade=cascade_gains(s.control),
         formation=formation_gains(s.formation),
         failsafe=failsafe_gains(fs.timeout, fs.action, fs.land_speed, 1.0 / s.control.outer_rate),
-        formation_user=law is not None,
+        formation_user=law is not None, position_user=is_spec(s.control.position_controller),
     )
 
 
@@ -72,12 +74,32 @@ def user_formation_pull(g, i, x, leader_pos, leader_vel):
     return (0.0, 0.0, 0.0)
 
 
+def user_position_law(s: Scenario) -> tuple[Any, Any]:
+    """(law, gains) of the scenario's user position controller, or (None, NoUserLaw)."""
+    if not is_spec(s.control.position_controller):
+        return None, NoUserLaw(0.0)
+    return position_law(s.control.position_controller, dict(s.position_params), s.vehicle,
+                        s.control)
+
+
+@njit(cache=True, inline="always")
+def user_position_accel(g, x, pos_ref, vel_ref, acc_ref):
+    """Stands for a user's ``PositionLaw.accel`` in this module's loop (never called there);
+    the loops compiled for a user law (``sim/plugins.py``) have the law's accel instead."""
+    return (0.0, 0.0, 0.0)
+
+
 @njit(cache=True)
-def leader_command(p, x, ref, a_des):
-    """The leader's PD tracking of ``ref`` (9,) = reference position, velocity, acceleration:
-    its desired acceleration into ``a_des`` (3,)."""
-    store(a_des, position_pd((x[0], x[1], x[2]), (x[3], x[4], x[5]), (ref[0], ref[1], ref[2]),
-                             (ref[3], ref[4], ref[5]), (ref[6], ref[7], ref[8]), p.cascade))
+def leader_command(p, user, x, ref, a_des):
+    """The leader's tracking of ``ref`` (9,) = reference position, velocity, acceleration:
+    its desired acceleration into ``a_des`` (3,), by the PD loop or a user position
+    controller (``user``: its gains)."""
+    pr, vr, ar = (ref[0], ref[1], ref[2]), (ref[3], ref[4], ref[5]), (ref[6], ref[7], ref[8])
+    if p.position_user:
+        store(a_des, user_position_accel(user, x, pr, vr, ar))
+    else:
+        store(a_des, position_pd((x[0], x[1], x[2]), (x[3], x[4], x[5]), pr, vr, ar,
+                                 p.cascade))
 
 
 @njit(cache=True)
@@ -154,10 +176,14 @@ def follower_acceleration_of(p: OuterParams, fstate: Array, view: SwarmView,
     return a_des[1:]
 
 
-def leader_acceleration_of(p: OuterParams, state: Array,
-                           ref: tuple[Array, Array, Array]) -> Array:
-    """The leader's desired acceleration (1, 3) in state ``state`` (1, 12) for ``ref``."""
+def leader_acceleration_of(p: OuterParams, state: Array, ref: tuple[Array, Array, Array],
+                           command: Any = None, user: Any = None) -> Array:
+    """The leader's desired acceleration (1, 3) in state ``state`` (1, 12) for ``ref``
+    (``command``: the compiled ``leader_command`` to use, a copy with a user position
+    controller, and ``user`` its gains)."""
     a_des = np.empty((1, 3))
-    leader_command(p, np.ascontiguousarray(state[0], dtype=float),
-                   np.concatenate([np.asarray(r, dtype=float) for r in ref]), a_des[0])
+    (command or leader_command)(p, NoUserLaw(0.0) if user is None else user,
+                                np.ascontiguousarray(state[0], dtype=float),
+                                np.concatenate([np.asarray(r, dtype=float) for r in ref]),
+                                a_des[0])
     return a_des

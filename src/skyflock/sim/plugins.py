@@ -31,9 +31,11 @@ class Loops(NamedTuple):
     inner_steps: Any  # sim.inner_loop.inner_steps or its copy
     run_ticks: Any  # sim.tick_loop.run_ticks or its copy
     follower_commands: Any  # sim.outer_loop.follower_commands or its copy (agents)
+    leader_command: Any  # sim.outer_loop.leader_command or its copy (agents)
 
 
-BUILTIN = Loops(inner_loop.inner_steps, tick_loop.run_ticks, outer_loop.follower_commands)
+BUILTIN = Loops(inner_loop.inner_steps, tick_loop.run_ticks, outer_loop.follower_commands,
+                outer_loop.leader_command)
 _MADE: dict[tuple[str, ...], Loops] = {}
 
 
@@ -68,11 +70,14 @@ def _rate_update(rate: Any, gains: Any) -> Any:
     return python_bridge(rate.update, (sample[0], tuple(float(v) for v in sample[1])))
 
 
-def _make(rate: Any, rate_gains: Any, shape: Any, cache: Path | None) -> Loops:
-    """Copies of the loops calling the user rate law ``rate`` and formation law ``shape``
-    (None: the built-in), cached in ``cache`` (not cached if they call Python)."""
+def _make(rate: Any, rate_gains: Any, shape: Any, position: Any, cache: Path | None) -> Loops:
+    """Copies of the loops calling the user rate law ``rate``, formation law ``shape`` and
+    position controller ``position`` (None: the built-in), cached in ``cache`` (not cached if
+    they call Python)."""
     steps, commands = inner_loop.inner_steps, outer_loop.follower_commands
+    leader = outer_loop.leader_command
     ticks: dict[str, Any] = {}
+    outer: dict[str, Any] = {}
     if rate is not None:
         update = _rate_update(rate, rate_gains)
         if not compilable(rate, rate_gains):
@@ -82,29 +87,38 @@ def _make(rate: Any, rate_gains: Any, shape: Any, cache: Path | None) -> Loops:
     if shape is not None:
         commands = recompiled(commands, {"user_formation_pull": _compiled(shape.pull, "pull")},
                               cache)
-        ticks["_outer_tick"] = recompiled(tick_loop._outer_tick,
-                                          {"follower_commands": commands}, cache)
+        outer["follower_commands"] = commands
         ticks["_record_before"] = recompiled(
             tick_loop._record_before, {"user_formation_error": _compiled(shape.error, "error")},
             cache)
-    return Loops(steps, recompiled(tick_loop.run_ticks, ticks, cache), commands)
+    if position is not None:
+        leader = recompiled(leader, {"user_position_accel": _compiled(position.accel, "accel")},
+                            cache)
+        outer["leader_command"] = leader
+    if outer:
+        ticks["_outer_tick"] = recompiled(tick_loop._outer_tick, outer, cache)
+    return Loops(steps, recompiled(tick_loop.run_ticks, ticks, cache), commands, leader)
 
 
 def loops_for(s: Scenario) -> Loops:
     """The loops that fly ``s`` (copies compiled with its user laws, if it names any)."""
     rate, rate_gains = user_law(s)
     shape, _ = outer_loop.user_formation_law(s)
-    if rate is None and shape is None:
+    position, _ = outer_loop.user_position_law(s)
+    if rate is None and shape is None and position is None:
         return BUILTIN
-    key = (s.control.rate_controller, _digest(rate), s.formation.law, _digest(shape))
+    key = (s.control.rate_controller, _digest(rate), s.formation.law, _digest(shape),
+           s.control.position_controller, _digest(position))
     if key not in _MADE:
         digest = hashlib.sha256("|".join(key).encode()).hexdigest()[:16]
-        _MADE[key] = _make(rate, rate_gains, shape, CACHE_DIR / f"user-laws-{digest}")
+        _MADE[key] = _make(rate, rate_gains, shape, position,
+                           CACHE_DIR / f"user-laws-{digest}")
     return _MADE[key]
 
 
-def user_laws(s: Scenario, state: Any) -> tuple[Any, Any, Any]:
-    """(rate gains, rate states, formation gains) of the user laws of ``s`` for the swarm
-    ``state`` (NoUserLaw stand-ins for the built-ins): ``run_ticks``' ``user``."""
+def user_laws(s: Scenario, state: Any) -> tuple[Any, Any, Any, Any]:
+    """(rate gains, rate states, formation gains, position gains) of the user laws of ``s``
+    for the swarm ``state`` (NoUserLaw stand-ins for the built-ins): ``run_ticks``' ``user``."""
     rate_gains, rate_states = inner_loop.user_rate(s, state)
-    return rate_gains, rate_states, outer_loop.user_formation_law(s)[1]
+    return (rate_gains, rate_states, outer_loop.user_formation_law(s)[1],
+            outer_loop.user_position_law(s)[1])

@@ -131,12 +131,14 @@ def _ideal_view(p, t, state, ob):
 
 @njit(cache=True)
 def _outer_tick(p, user, ref, state, ib, ob):
+    """``user`` = (formation gains, position gains) of user laws."""
+    shape_gains, position_gains = user
     """The laws of one outer tick: leader PD, guard, followers, thrust and attitude."""
-    leader_command(p.outer, state[0], ref, ob.a_des[0])
+    leader_command(p.outer, position_gains, state[0], ref, ob.a_des[0])
     _follower_positions(state, ob.fpos)
     guard_update(p.outer.failsafe, ob.fpos, ob.age, ob.lost, ob.hold, ob.modes,
                  ob.totals[T_FAILSAFE:T_FAILSAFE + 1])
-    follower_commands(p.outer, user, state, 1, (ob.lp, ob.lv, ob.la), ob.rep,
+    follower_commands(p.outer, shape_gains, state, 1, (ob.lp, ob.lv, ob.la), ob.rep,
                       (ob.lost, ob.hold), ob.a_des)
     set_acceleration(p.inner, state, ob.a_des, ob.yaw, ib.thrust, ib.euler_des)
 
@@ -203,9 +205,9 @@ def run_ticks(p, user, refs, max_ticks, external, ib, ob, rec):
     full); COMPLETED: the last step was recorded; DIVERGED; BAD_TORQUE: a user rate law
     gave a non-finite torque (``ib.flags``: which vehicle). ``external``: lp/lv/la/age/rep
     of ``ob`` hold a transport's view for the first tick. ``user`` = (rate gains, rate
-    states, formation gains) of user laws (``plugins.user_laws``).
+    states, formation gains, position gains) of user laws (``plugins.user_laws``).
     """
-    rate_gains, rate_states, shape_gains = user
+    rate_gains, rate_states, shape_gains, position_gains = user
     dt, nf = p.inner.dt, ib.state.shape[0] - 1
     ticks = 0
     ref_pos = refs[0, 0:3].copy()
@@ -219,7 +221,7 @@ def run_ticks(p, user, refs, max_ticks, external, ib, ob, rec):
             ref_pos[:] = refs[ticks, 0:3]
             if not external or ticks > 0:
                 _ideal_view(p, t, ib.state, ob)
-            _outer_tick(p, shape_gains, refs[ticks], ib.state, ib, ob)
+            _outer_tick(p, (shape_gains, position_gains), refs[ticks], ib.state, ib, ob)
             ticks += 1
             if nf > 1:
                 sep = _separation(p, ib.state, ob)
