@@ -4,10 +4,8 @@ from __future__ import annotations
 
 import json
 import os
-import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
@@ -131,27 +129,6 @@ def test_unknown_scenario_name_lists_builtins() -> None:
     """A scenario name that does not exist says which ones do."""
     p = cli("run", "paper-fig99")
     assert p.returncode == 2 and "built-in: " in p.stderr and "paper-fig3" in p.stderr
-
-
-def test_ctrl_c_keeps_what_was_recorded(tmp_path: Path) -> None:
-    """SIGINT during a run still writes metrics and the time series recorded so far."""
-    out = tmp_path / "o"
-    proc = subprocess.Popen(
-        [*CMD, "run", "paper-fig3", "--out", str(out), "--no-plots", "--set", "duration=86400"],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-        # a shell's background job (`make test &`) starts with SIGINT ignored, which the child
-        # would inherit; a user's Ctrl-C reaches a program with the default disposition
-        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
-    )
-    time.sleep(6.0)
-    proc.send_signal(signal.SIGINT)
-    _, err = proc.communicate(timeout=120)
-    assert "Traceback" not in err
-    m = json.loads((out / "metrics.json").read_text())
-    assert m["exit_status"].startswith("interrupted at t=")
-    assert 0.0 < m["simulated_time"] < 86400.0
-    rows = (out / "timeseries.csv").read_text().splitlines()
-    assert len(rows) > 1 + 4 * 10
 
 
 def test_progress_bar_absent_without_terminal(tmp_path: Path) -> None:

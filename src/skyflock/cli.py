@@ -24,6 +24,16 @@ class _Parser(argparse.ArgumentParser):
         self.exit(EXIT_USAGE, f"skyflock: error: {message}\n")
 
 
+def _positive(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        v = float("nan")
+    if not v > 0.0 or v == float("inf"):
+        raise argparse.ArgumentTypeError(f"must be a number of seconds > 0 (got {text!r})")
+    return v
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="skyflock", description="Multi-UAV formation control over DDS.")
     p.add_argument("--version", action="version", version=f"skyflock {__version__}")
@@ -36,6 +46,9 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--no-plots", action="store_true", help="skip the figures")
     r.add_argument("--interface", default=None,
                    help="DDS network interface (default lo: this machine only)")
+    r.add_argument("--checkpoint", type=_positive, default=30.0, metavar="SECONDS",
+                   help="write metrics.json of the run so far this often (wall time, default "
+                   "30 s), so even a killed run leaves them")
     sub.add_parser("scenarios", help="list the built-in scenarios")
     _add_pki_parser(sub)
     a = sub.add_parser("agent", help="fly one vehicle in real time in this process (over DDS)")
@@ -73,26 +86,45 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    from . import signals
+
+    signals.clear()  # a request belongs to one command
+    warnings.showwarning = _show_warning
     args = build_parser().parse_args(argv)
     if args.command == "scenarios":
         return _scenarios()
     if args.command == "pki":
         return _pki(args)
+    if args.command in ("run", "launch", "experiment"):
+        # from here on a stop signal is a request the run answers (see skyflock.signals)
+        with signals.stop_on_signals():
+            return _stoppable(args)
+    return _other(args)
+
+
+def _stoppable(args: argparse.Namespace) -> int:
     if args.command == "run":
         return _run(args)
-    if args.command == "agent":
-        return _agent(args)
     if args.command == "launch":
         return _launch(args)
+    from .experiments.cli import main as experiment
+
+    code, err = experiment(args)
+    return _fail(err) if err else code
+
+
+def _other(args: argparse.Namespace) -> int:
+    if args.command == "agent":
+        return _agent(args)
     if args.command == "monitor":
         return _monitor(args)
-    if args.command == "experiment":
-        from .experiments.cli import main as experiment
-
-        code, err = experiment(args)
-        return _fail(err) if err else code
     build_parser().print_help()
     return EXIT_USAGE
+
+
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    """Warnings as one line each, ``skyflock: warning: ...``."""
+    print(f"skyflock: warning: {message}", file=sys.stderr)
 
 
 def _fail(msg: str) -> int:
@@ -111,7 +143,8 @@ def _scenarios() -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from .outputs import write_outputs
+    from . import signals
+    from .outputs import OutputError, write_checkpoint, write_outputs
     from .scenarios import ScenarioError, load
     from .sim.runner import run
     from .sim.setup import SetupError
@@ -120,10 +153,62 @@ def _run(args: argparse.Namespace) -> int:
     if args.interface:
         overrides.append(f"dds.interface={args.interface!r}")
     try:
-        scenario = load(args.scenario, overrides)
-    except ScenarioError as exc:
+        scenario = load(args.scenario, overrides, mode="run")
+        out = args.out or Path("out") / scenario.name
+        _ready(scenario, out)
+    except (ScenarioError, OutputError, SetupError) as exc:
         return _fail(str(exc))
-    out = args.out or Path("out") / scenario.name
+    _l1_warning(scenario)
+    total = scenario.duration * (1 + len(scenario.compare))
+    bar, progress = _progress(total)
+    from .comms.dds_errors import TransportError
+
+    try:
+        res = run(scenario, progress=progress,
+                  checkpoint=lambda partial: write_checkpoint(partial, out),
+                  checkpoint_every=args.checkpoint)
+        if bar is not None:
+            bar.close()
+            bar = None
+        metrics = write_outputs(res, out, plots=not args.no_plots)
+    except (SetupError, TransportError) as exc:
+        return _fail(str(exc))
+    finally:
+        if bar is not None:
+            bar.close()
+    _print_summary(metrics, out)
+    return _exit_code(metrics, signals.requested())
+
+
+def _ready(scenario, out: Path) -> None:
+    """The checks before a run or launch: the leader's path can be flown, the output folder
+    takes the outputs (stale ones removed), and a big run is announced."""
+    from .outputs import check_size, prepare_out
+    from .sim.reach import check_reach
+
+    check_reach(scenario)
+    removed = prepare_out(out)
+    if removed:
+        print(f"skyflock: note: replacing an earlier run's {', '.join(removed)} in {out}/",
+              file=sys.stderr)
+    note = check_size(scenario, out)
+    if note:
+        print(f"skyflock: note: {note}", file=sys.stderr)
+
+
+def _exit_code(metrics: dict, stop) -> int:
+    """128 + signal after a stop signal, 2 for a user law's bad output, 1 for a crash, a
+    divergence or a run that did not converge, else 0."""
+    status = metrics["exit_status"]
+    if stop is not None:
+        return int(stop.exit_code)
+    if status.startswith("stopped: control.rate_controller"):
+        print(f"skyflock: error: {status}", file=sys.stderr)
+        return 2
+    return 0 if not status.startswith(("diverged", "ground")) else 1
+
+
+def _l1_warning(scenario) -> None:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         from .control.analysis import analyse
@@ -136,35 +221,20 @@ def _run(args: argparse.Namespace) -> int:
             f"{a.lipschitz_bound:.3g}); raise l1.filter_gain or lower l1.rate_bound",
             file=sys.stderr,
         )
-    total = scenario.duration * (1 + len(scenario.compare))
-    bar, progress = _progress(total)
-    from .comms.dds_errors import TransportError
-
-    try:
-        res = run(scenario, progress=progress)
-    except (SetupError, TransportError) as exc:
-        return _fail(str(exc))
-    finally:
-        if bar is not None:
-            bar.close()
-    metrics = write_outputs(res, out, plots=not args.no_plots)
-    _print_summary(metrics, out)
-    status = metrics["exit_status"]
-    if status.startswith("stopped: control.rate_controller"):
-        print(f"skyflock: error: {status}", file=sys.stderr)
-        return 2
-    return 0 if not status.startswith(("diverged", "ground")) else 1
 
 
 def _agent(args: argparse.Namespace) -> int:
     from cyclonedds.core import DDSException
 
+    from . import signals
     from .comms.dds_errors import TransportError
     from .distributed.agent import run_agent
     from .scenarios import ScenarioError, load
+    from .sim.reach import check_reach
 
     try:
-        scenario = load(args.scenario, args.overrides)
+        scenario = load(args.scenario, args.overrides, mode="distributed")
+        check_reach(scenario)
         peers = None if args.peers is None else tuple(p for p in args.peers.split(",") if p)
         status = run_agent(scenario, args.id, args.tag, args.start_at, args.out, args.interface,
                            peers, args.join, args.start_when_ready)
@@ -173,25 +243,34 @@ def _agent(args: argparse.Namespace) -> int:
     except DDSException as exc:  # e.g. DDS Security refusing a certificate or a permission
         return _fail(f"vehicle {args.id}: dds: {exc}")
     print(f"vehicle {args.id}: {status}")
-    return 0 if status == "completed" or status.startswith("stopped") else 1
+    stop = signals.requested()
+    if stop is not None:
+        return int(stop.exit_code)
+    return 0 if status == "completed" else 1
 
 
 def _launch(args: argparse.Namespace) -> int:
+    from . import signals
     from .distributed.launch import launch
-    from .outputs import write_outputs
+    from .outputs import OutputError, write_outputs
     from .scenarios import ScenarioError, load
     from .security import SecurityError, check_swarm
+    from .sim.setup import SetupError
 
     try:
-        scenario = load(args.scenario, args.overrides)
+        scenario = load(args.scenario, args.overrides, mode="distributed")
         # every agent can fly secured, before any starts
         check_swarm(scenario.dds, scenario.vehicles)
-    except (ScenarioError, SecurityError) as exc:
+        out = args.out or Path("out") / f"{scenario.name}-launch"
+        _ready(scenario, out)
+    except (ScenarioError, SecurityError, OutputError, SetupError) as exc:
         return _fail(str(exc))
-    out = args.out or Path("out") / f"{scenario.name}-launch"
     res = launch(scenario, args.scenario, args.overrides, out, args.interface)
     metrics = write_outputs(res, out, plots=not args.no_plots)
     _print_summary(metrics, out)
+    stop = signals.requested()
+    if stop is not None:
+        return int(stop.exit_code)
     return 0 if metrics["exit_status"] == "completed" else 1
 
 
@@ -274,6 +353,10 @@ def _print_summary(m: dict, out: Path) -> None:
     for name, c in m.get("comparison", {}).items():
         rms = c["leader_tracking_error_rms"]
         print(f"comparison {name:19s} leader_tracking_error_rms {rms:.4g}")
+    from .metrics.summary import failing
+
+    for line in failing(m):
+        print(f"not met: {line}")
     print(f"outputs in {out}/")
 
 
@@ -282,6 +365,10 @@ def entry() -> None:
     try:
         code = main()
         sys.stdout.flush()
+    except KeyboardInterrupt:  # a second stop signal: quit at once (see skyflock.signals)
+        print("skyflock: stopped at once; metrics.json holds the last checkpoint if one was "
+              "written", file=sys.stderr)
+        code = 130
     except BrokenPipeError:
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())

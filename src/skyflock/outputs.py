@@ -8,20 +8,127 @@ from __future__ import annotations
 
 import json
 import math
+import os
+import shutil
+import tempfile
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 from .metrics.summary import summarize
 from .metrics.timeseries import write_csv
+from .scenarios.model import Scenario
 from .sim.result import Result
+from .sim.setup import step_counts
+
+# what a run writes into its folder; an earlier run's copies are removed before a run starts
+# (other files in the folder are left alone)
+RUN_FILES = ("metrics.json", "timeseries.csv", "trajectories.png", "formation.png", "l1.png",
+             "comparison.png", "launch.json")
+
+
+class OutputError(ValueError):
+    """The output folder cannot take a run's outputs; the message is one line."""
+
+
+def prepare_out(out: Path, option: str = "--out") -> list[str]:
+    """Make ``out`` ready before anything runs: a folder (created) that can be written, with
+    no outputs of an earlier run in it. Returns the names of the stale files removed."""
+    for place in (out, *out.parents):
+        if place.exists() or place.is_symlink():
+            if not place.is_dir():
+                below = "" if place == out else f", so {str(out)!r} cannot be a folder below it"
+                raise OutputError(f"{option}: {str(place)!r} is a file, not a folder{below}")
+            break
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=out, prefix=".skyflock-probe-"):
+            pass
+    except OSError as exc:
+        raise OutputError(f"{option}: cannot write in {str(out)!r} "
+                          f"({exc.strerror or exc})") from None
+    removed = []
+    for name in RUN_FILES:
+        if (out / name).is_file():
+            (out / name).unlink()
+            removed.append(name)
+    return removed
+
+
+CSV_ROW_BYTES = 250  # a timeseries.csv row in flight: 18 values at 9 digits, 4 short ones
+ANNOUNCE_BYTES = 2**30  # outputs (file or memory) above this are announced before the run
+
+
+class OutputPlan(NamedTuple):
+    """What a run will hold and write, estimated from its scenario before it starts."""
+
+    samples: int  # records of the run
+    csv_bytes: int  # timeseries.csv (0 with output.timeseries = "none")
+    memory_bytes: int  # the records in memory, and the table timeseries.csv is written from
+
+
+def output_plan(s: Scenario) -> OutputPlan:
+    _, steps, _, rec_div = step_counts(s)
+    samples = (steps // rec_div + 1) * (1 + len(s.compare))
+    n, nf = s.vehicles, s.followers
+    record = 40 + 121 * n + 8 * nf  # bytes of one sample (sim.tick_loop.Records)
+    csv = s.output.timeseries == "csv"
+    table = 22 * 8 * n if csv else 0  # the float table one sample adds to timeseries.csv
+    return OutputPlan(samples, samples * n * CSV_ROW_BYTES if csv else 0,
+                      samples * (record + table))
+
+
+def check_size(s: Scenario, out: Path) -> str | None:
+    """A note to print before a big run (its sizes and the ways out), or None; raises
+    :class:`OutputError` if the outputs cannot fit on the disk or in memory."""
+    plan = output_plan(s)
+    way_out = ("lower output.record_rate (--set output.record_rate=10 writes a tenth as "
+               "much) or skip the file (--set output.timeseries=none)")
+    free = shutil.disk_usage(out).free
+    if plan.csv_bytes > free:
+        raise OutputError(f"output.timeseries: timeseries.csv would be about "
+                          f"{_size(plan.csv_bytes)}, more than the {_size(free)} free in "
+                          f"{str(out)!r}; {way_out}")
+    memory = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    if plan.memory_bytes > memory:
+        raise OutputError(f"output.record_rate: the run would hold about "
+                          f"{_size(plan.memory_bytes)} of records, more than this machine's "
+                          f"{_size(memory)} of memory; lower output.record_rate")
+    if max(plan.csv_bytes, plan.memory_bytes) < ANNOUNCE_BYTES:
+        return None
+    return (f"this run records {plan.samples:,} samples of {s.vehicles} vehicles: about "
+            f"{_size(plan.csv_bytes)} of timeseries.csv and {_size(plan.memory_bytes)} of "
+            f"memory; to write less, {way_out}")
+
+
+def _size(n: int) -> str:
+    for unit, size in (("GB", 1e9), ("MB", 1e6), ("kB", 1e3)):
+        if n >= size:
+            return f"{n / size:.3g} {unit}"
+    return f"{n} B"
+
+
+def write_json(path: Path, doc: dict[str, Any]) -> None:
+    """Write ``doc`` as JSON atomically: a reader sees the old file or the new one, never a
+    part (a checkpoint interrupted by SIGKILL leaves the previous one)."""
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(json.dumps(json_ready(doc), indent=2) + "\n")
+    os.replace(tmp, path)
+
+
+def write_checkpoint(res: Result, out: Path) -> None:
+    """The metrics of a run still going: ``metrics.json`` with ``exit_status`` "running"."""
+    metrics = summarize(res)
+    write_json(out / "metrics.json", metrics)
 
 
 def write_outputs(res: Result, out: Path, plots: bool = True) -> dict[str, Any]:
-    """metrics.json, timeseries.csv and (unless ``plots`` is False) the figures."""
+    """metrics.json, timeseries.csv (unless output.timeseries is "none") and (unless
+    ``plots`` is False) the figures."""
     out.mkdir(parents=True, exist_ok=True)
     metrics = summarize(res)
-    (out / "metrics.json").write_text(json.dumps(json_ready(metrics), indent=2) + "\n")
-    write_csv(res, out / "timeseries.csv")
+    write_json(out / "metrics.json", metrics)
+    if res.scenario.output.timeseries == "csv":
+        write_csv(res, out / "timeseries.csv")
     if plots:
         # matplotlib is imported only when figures are asked for
         from .plots.figures import write_all

@@ -28,12 +28,14 @@ class FailsafeGains(NamedTuple):
     land_speed: float  # descent rate of "land" [m/s]
     mode: int  # the Mode a follower in failsafe reports (HOLD or LAND)
     period: float  # the outer tick the guard runs at [s]
+    floor: float  # z where "land" ends: the ground plane [m]
 
 
-def failsafe_gains(timeout: float, action: str, land_speed: float, period: float) -> FailsafeGains:
+def failsafe_gains(timeout: float, action: str, land_speed: float, period: float,
+                   floor: float = 0.0) -> FailsafeGains:
     land = action == "land"
     return FailsafeGains(float(timeout), land, float(land_speed),
-                         int(Mode.LAND if land else Mode.HOLD), float(period))
+                         int(Mode.LAND if land else Mode.HOLD), float(period), float(floor))
 
 
 @njit(cache=True)
@@ -56,7 +58,7 @@ def guard_update(g, fpos, age, lost, hold, modes, failsafe_time):
     failsafe_time[0] += float(count) * g.period
     for i in range(fpos.shape[0]):
         if lost[i] and g.land:
-            hold[i, 2] = max(hold[i, 2] - g.land_speed * g.period, 0.0)
+            hold[i, 2] = max(hold[i, 2] - g.land_speed * g.period, g.floor)
         modes[i + 1] = g.mode if lost[i] else FORMATION
 
 
@@ -64,5 +66,5 @@ def guard_update(g, fpos, age, lost, hold, modes, failsafe_time):
 def failsafe_acceleration(x, hold, g, c):
     """PD (``c``: CascadeGains) of a follower in state ``x`` (12,) to its held point (Vec3),
     descending at land_speed while above the ground with ``land``; returns a Vec3 [m/s^2]."""
-    vz = -g.land_speed if g.land and hold[2] > 0.0 else 0.0
+    vz = -g.land_speed if g.land and hold[2] > g.floor else 0.0
     return position_pd(vec(x[0:3]), vec(x[3:6]), hold, (0.0, 0.0, vz), ZERO, c)

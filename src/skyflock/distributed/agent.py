@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 from cyclonedds.core import DDSException
 
+from .. import signals
 from ..comms.channel import DelayChannel
 from ..comms.codec import encode_vehicle_state, take_vehicle_batch, write_vehicle_state
 from ..comms.compat import requested_deadline_missed
@@ -51,6 +52,7 @@ from ..sim.outer_loop import (
 )
 from ..sim.plugins import loops_for
 from ..sim.setup import build_trajectory, initial_state
+from ..sim.tick_loop import crashed
 from ..trajectories.paths import Rejoin
 from .endpoint import VehicleEndpoint
 from .failover import LeaderLink, leader_topic
@@ -120,6 +122,7 @@ class Agent:
         self.profile = TickProfile()
         self.main_cpu: float | None = None
         self.dds_deadline_missed = 0  # the reader's requested-deadline-missed count in flight
+        self.ground = s.ground.height if s.ground.enabled else -math.inf  # [m]
 
     # -- the loop --------------------------------------------------------------------------
     # long: the real-time tick loop as one timeline (publish, receive, command, physics, record,
@@ -189,7 +192,9 @@ class Agent:
         clock = time.perf_counter
         for k in range(k0, n_ticks):
             if self.stop:
-                status = f"stopped at t={k * tick:.2f} s"
+                stop = signals.requested()
+                status = (f"interrupted by {stop.name} at t={k * tick:.2f} s" if stop
+                          else f"stopped at t={k * tick:.2f} s")
                 break
             due = origin + k * tick
             now = time.time()
@@ -219,6 +224,11 @@ class Agent:
                                      self.ref[0] if self.leading else None)
             if not math.isfinite(float(self.state.sum())):  # NaN/inf anywhere (or overflow)
                 status = f"diverged at t={t:.2f} s"
+                break
+            if self.state[0, 2] < self.ground and crashed(
+                    self.state, np.array([int(self.mode)], np.int8), self.ground):
+                status = (f"ground collision: vehicle {self.vid} at z={self.state[0, 2]:.3f} m "
+                          f"below the ground plane z={self.ground:g} m at t={t:.2f} s")
                 break
             c5 = clock()
             if time.monotonic() - last_flush > CHECKPOINT:
@@ -403,7 +413,7 @@ def _instance_state(smp) -> str:
 def run_agent(s: Scenario, vid: int, tag: str | None, start_at: float | None, out: Path,
               interface: str = "lo", peers: tuple[str, ...] | None = None,
               join: bool = False, wait_start: bool = False) -> str:
-    """Fly vehicle ``vid`` until the scenario's duration or SIGTERM/SIGINT.
+    """Fly vehicle ``vid`` until the scenario's duration or SIGINT/SIGTERM/SIGHUP.
 
     ``peers``: unicast discovery addresses (one participant per host there).
     ``join``: a restart after the common start: start from the scenario's initial
@@ -416,8 +426,9 @@ def run_agent(s: Scenario, vid: int, tag: str | None, start_at: float | None, ou
                   interface, peers, join, wait_start)
 
     def _stop(signum, frame) -> None:
+        signals.request(signum)
         agent.stop = True
 
-    signal.signal(signal.SIGTERM, _stop)
-    signal.signal(signal.SIGINT, _stop)
+    for sig in signals.STOP_SIGNALS:
+        signal.signal(sig, _stop)
     return agent.run()

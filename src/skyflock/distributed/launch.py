@@ -23,6 +23,7 @@ from typing import Protocol
 
 import numpy as np
 
+from .. import signals
 from ..comms.ages import AgeHistogram
 from ..comms.config import new_tag
 from ..control import analyse
@@ -178,15 +179,18 @@ def launch(s: Scenario, source: str, overrides: Sequence[str], out: Path,
                                       stdin=subprocess.DEVNULL)
         history.append(procs[vid])
 
-    interrupted = []
+    early = signals.requested()  # a stop that came before the launch began
+    interrupted: list[int] = [early.signum] if early is not None else []
 
     def _forward(signum, frame) -> None:
+        if not interrupted:
+            signals.request(signum)
         interrupted.append(signum)
         for p in procs.values():
             if p.poll() is None:
                 p.send_signal(signal.SIGTERM)
 
-    old = {sig: signal.signal(sig, _forward) for sig in (signal.SIGINT, signal.SIGTERM)}
+    old = {sig: signal.signal(sig, _forward) for sig in signals.STOP_SIGNALS}
     t_wall = time.perf_counter()
     pending = sorted(actions, key=lambda a: a.at)
     done: list[dict] = []
@@ -237,7 +241,9 @@ def launch(s: Scenario, source: str, overrides: Sequence[str], out: Path,
             log.close()
     res = merge(s, agents_dir, time.perf_counter() - t_wall)
     if interrupted:
-        res.exit_status = f"interrupted at t={res.times[-1] if len(res.times) else 0:.2f} s"
+        name = signal.Signals(interrupted[0]).name
+        t_end = res.times[-1] if len(res.times) else 0.0
+        res.exit_status = f"interrupted by {name} at t={t_end:.2f} s"
     res.comm["agent_exit_codes"] = {vid: p.returncode for vid, p in procs.items()}
     res.comm["actions"] = done
     res.comm["start_at"] = start_at

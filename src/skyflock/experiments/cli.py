@@ -6,6 +6,8 @@ import argparse
 import json
 from pathlib import Path
 
+from .. import signals
+
 
 def _numbers(text: str, field: str, lo: float, hi: float) -> tuple[float, ...]:
     try:
@@ -38,18 +40,20 @@ def add_parsers(sub, parser_class: type[argparse.ArgumentParser]) -> None:
 
 
 def main(args: argparse.Namespace) -> tuple[int, str | None]:
-    """(exit code, error message or None)."""
+    """(exit code, error message or None); a stop signal ends the experiment after what it
+    recorded is written, with 128 + the signal's number."""
     from ..scenarios import ScenarioError, load
 
     try:
-        s = load(args.scenario, args.overrides)
+        s = load(args.scenario, args.overrides, mode="distributed")
     except ScenarioError as exc:
         return 2, str(exc)
-    if args.experiment == "loss":
-        return _loss(args, s)
-    if args.experiment == "failover":
-        return _failover(args, s)
-    return 2, "experiment: choose one of loss, failover"
+    if args.experiment not in ("loss", "failover"):
+        return 2, "experiment: choose one of loss, failover"
+    with signals.stop_on_signals():
+        code, err = _loss(args, s) if args.experiment == "loss" else _failover(args, s)
+    stop = signals.requested()
+    return (stop.exit_code if stop is not None and err is None else code), err
 
 
 def _loss(args: argparse.Namespace, s) -> tuple[int, str | None]:
@@ -81,7 +85,8 @@ def _failover(args: argparse.Namespace, s) -> tuple[int, str | None]:
         report = run_failover(s, args.scenario, tuple(args.overrides), out, args.kill_at)
     except ValueError as exc:
         return 2, str(exc)
-    keys = ("detect_time", "reform_time", "min_follower_separation", "new_leader", "reformed")
-    print(json.dumps({k: report[k] for k in keys}, indent=2))
+    keys = ("detect_time", "reform_time", "min_follower_separation", "new_leader", "reformed",
+            "exit_status")
+    print(json.dumps({k: report[k] for k in keys if k in report}, indent=2))
     print(f"outputs in {out}/ (failover.json, failover.png, agents/)")
     return (0 if report["reformed"] else 1), None

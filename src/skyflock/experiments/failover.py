@@ -25,6 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import signals
 from ..control.modes import Mode
 from ..distributed.launch import Action, launch
 from ..distributed.records import AgentRecords, load_records, min_separation
@@ -44,13 +45,19 @@ def run_failover(s: Scenario, source: str, overrides: tuple[str, ...], out: Path
             raise ValueError("followers: failover needs at least 2 followers "
                              "(a backup and one more)")
         overrides += ("failover.backups=[1]",)
-        s = load(source, overrides)
+        s = load(source, overrides, mode="distributed")
     if kill_at is None:
         kill_at = min(0.5 * s.duration, 15.0)
     if not 1.0 <= kill_at <= s.duration - 5.0:
         raise ValueError(f"--kill-at: must be in [1, duration - 5] = [1, {s.duration - 5.0:g}] s "
                          f"(got {kill_at:g})")
     res = launch(s, source, overrides, out, actions=[Action(kill_at, 0, "kill")])
+    if signals.requested() is not None:  # stopped: what the agents recorded, no analysis
+        from ..outputs import write_outputs
+
+        write_outputs(res, out, plots=False)
+        return {"exit_status": res.exit_status, "reformed": False,
+                "exit_codes": res.comm["agent_exit_codes"]}
     rec = load_records(s, out / "agents")
     kill = next(a for a in res.comm["actions"] if a["kind"] == "kill")
     report = analyse(s, rec, out / "agents", kill["wall"], kill["wall"] - res.comm["start_at"])

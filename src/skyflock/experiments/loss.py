@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import signals
 from ..control.modes import Mode
 from ..distributed.launch import launch
 from ..distributed.records import load_records, min_separation
@@ -76,6 +77,13 @@ def run_sweep(sw: Sweep, out: Path, log: Callable[[str], None] = print) -> list[
                 log(f"[{len(rows) + 1}/{total}] {name} ({injector})")
                 rows.append(run_one(sw, q, loss, seed, injector, out / "runs" / name))
                 write_tables(rows, out)
+                if (stop := signals.requested()) is not None:
+                    log(f"stopped by {stop.name} after {len(rows)} of {total} runs")
+                    break
+            if signals.requested() is not None:
+                break
+        if signals.requested() is not None:
+            break
     if rows:
         from ..plots.experiments import loss_figure
 
@@ -87,7 +95,7 @@ def run_one(sw: Sweep, qos: str, loss: float, seed: int, injector: str, out: Pat
     overrides = [*sw.overrides, f"dds.qos={qos!r}", f"seed={seed}"]
     if injector == "cyclone":
         overrides.append(f"dds.xmit_loss={loss / 100.0}")
-    s = load(sw.source, overrides)
+    s = load(sw.source, overrides, mode="distributed")
     counters = None
     if injector == "nftables":
         with NetLab(s.vehicles, loss / 100.0) as lab:

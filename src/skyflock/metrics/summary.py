@@ -13,13 +13,16 @@ Definitions (F followers, r = formation.radius, L = formation.spacing):
 * l1_prediction_error_max: largest |xhat - x|_inf at any physics step [rad/s]
 * l1_prediction_error_bound: see control.analysis (bound_name says which)
 * l1_norm_condition: |G|_L1 L of eq. (24), must be < 1
-* converged: completed, radius error final < 5 % of r, min separation >= 0.9 L
+* verdict: each criterion of a formation that did what it promises, with its value, its
+  threshold and whether it passed (:func:`verdict`); criteria that do not apply to the run
+  (separation with one follower, links with the ideal transport and no fault) are left out
+* converged: every criterion of the verdict passed
 """
 
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -28,6 +31,9 @@ from ..sim.result import Result
 
 SETTLE_FRACTION = 0.05
 SEPARATION_FRACTION = 0.9
+SETTLED_FOR = 0.2  # settled over at least the last 20 % of the run
+TRACKING_FRACTION = 0.05  # leader RMS tracking error within 5 % of r, as the formation
+FAILSAFE_FRACTION = 0.01  # at most 1 % of the follower-time in failsafe
 
 
 def settling_time(times: np.ndarray, radius_error: np.ndarray, radius: float) -> float | None:
@@ -48,7 +54,7 @@ def _finite(x: float) -> float | None:
 def summarize(res: Result) -> dict[str, Any]:
     """All metrics of one run as a JSON-ready dict (comparisons included)."""
     s = res.scenario
-    r, spacing = s.formation.radius, s.formation.spacing
+    r = s.formation.radius
     err = res.radius_error
     if len(res.times):
         final = float(np.max(np.abs(err[-1]))) if err.shape[1] else 0.0
@@ -63,14 +69,12 @@ def summarize(res: Result) -> dict[str, Any]:
     sep = min(res.min_separation_run, sep_sampled)
     settle = settling_time(res.times, err, r)
     simulated = float(res.times[-1]) if len(res.times) else 0.0
-    completed = res.exit_status == "completed"
-    converged = bool(
-        completed and final < SETTLE_FRACTION * r
-        and (s.followers < 2 or sep >= SEPARATION_FRACTION * spacing)
-    )
+    lowest = float(np.min(res.states[:, :, 2])) if len(res.times) else math.nan
+    checks = verdict(res, Measured(final, sep, settle, track_rms, lowest))
     out: dict[str, Any] = {
-        "converged": converged,
+        "converged": all(c["pass"] for c in checks.values()),
         "exit_status": res.exit_status,
+        "verdict": checks,
         "formation_radius_error_final": final,
         "formation_radius_error_rms": rms,
         "min_follower_separation": _finite(sep),
@@ -92,6 +96,86 @@ def summarize(res: Result) -> dict[str, Any]:
         out["comparison"] = _comparisons(res, track_rms)
     out["scenario"] = s.to_dict()
     return out
+
+
+class Measured(NamedTuple):
+    """The run's figures the verdict judges."""
+
+    radius_error_final: float  # [m]
+    separation: float  # [m] smallest follower-follower distance
+    settling_time: float | None  # [s]
+    tracking_rms: float  # [m]
+    lowest_z: float  # [m] lowest altitude of any vehicle in the records
+
+
+def _criterion(value: Any, must: str, threshold: Any, ok: bool, rule: str) -> dict[str, Any]:
+    """One criterion: ``value`` must be ``must`` (<, <=, >=, ==) ``threshold``."""
+    return {"value": value, "must": must, "threshold": threshold, "pass": bool(ok),
+            "rule": rule}
+
+
+def verdict(res: Result, m: Measured) -> dict[str, dict[str, Any]]:
+    """Each criterion of the run: ``{"value", "must", "threshold", "pass", "rule"}``."""
+    s = res.scenario
+    r, spacing = s.formation.radius, s.formation.spacing
+    out = {"completed": _criterion(res.exit_status, "==", "completed",
+                                   res.exit_status == "completed", "the run reached its end")}
+    out["radius_error_final"] = _criterion(
+        m.radius_error_final, "<", SETTLE_FRACTION * r, m.radius_error_final < SETTLE_FRACTION * r,
+        "every follower's formation error at the end [m] < 5 % of formation.radius")
+    if s.followers > 1:
+        thr = SEPARATION_FRACTION * spacing
+        out["separation"] = _criterion(_finite(m.separation), ">=", thr, m.separation >= thr,
+                                       "closest followers at any tick [m] >= 0.9 "
+                                       "formation.spacing")
+    latest = (1.0 - SETTLED_FOR) * s.duration
+    out["settling"] = _criterion(
+        m.settling_time, "<=", latest, m.settling_time is not None and m.settling_time <= latest,
+        "time after which every formation error stays within 5 % of formation.radius [s] "
+        "<= 80 % of the duration")
+    thr = TRACKING_FRACTION * r
+    out["tracking"] = _criterion(m.tracking_rms, "<=", thr, m.tracking_rms <= thr,
+                                 "leader RMS distance to its path [m] <= 5 % of "
+                                 "formation.radius")
+    links = _link_health(res)
+    if links is not None:
+        out["links"] = links
+    ground = s.ground.height if s.ground.enabled else -math.inf
+    crash = res.exit_status.startswith("ground collision")
+    out["ground"] = _criterion("below (exit_status)" if crash else _finite(m.lowest_z), ">=",
+                               _finite(ground), not (m.lowest_z < ground or crash),
+                               "lowest altitude of any vehicle [m] >= ground.height")
+    return out
+
+
+def _link_health(res: Result) -> dict[str, Any] | None:
+    """Follower-time in failsafe (leader data too old) over the run, when links can fail."""
+    s = res.scenario
+    c = res.comm
+    faulty = s.transport != "ideal" or bool(s.faults.leader_silent) or "failsafe_time" in c
+    if not faulty or not len(res.times):
+        return None
+    span = s.followers * float(res.times[-1] - res.times[0])
+    share = float(c.get("failsafe_time", 0.0)) / span if span > 0 else 0.0
+    return _criterion(share, "<=", FAILSAFE_FRACTION, share <= FAILSAFE_FRACTION,
+                      "share of follower-time in failsafe (leader data older than "
+                      "failsafe.timeout) <= 1 %")
+
+
+NOT = {"<": ">=", "<=": ">", ">=": "<", "==": "!="}
+
+
+def failing(metrics: dict[str, Any]) -> list[str]:
+    """One line per failed criterion of ``metrics["verdict"]``: name, value, the broken
+    bound and what the criterion is."""
+    lines = []
+    for name, c in metrics.get("verdict", {}).items():
+        if not c["pass"]:
+            v, t = c["value"], c["threshold"]
+            shown = "never" if v is None else (f"{v:.4g}" if isinstance(v, float) else str(v))
+            limit = f"{t:.4g}" if isinstance(t, float) else str(t)
+            lines.append(f"{name}: {shown} {NOT[c['must']]} {limit} ({c['rule']})")
+    return lines
 
 
 def _l1_metrics(res: Result, a: Any) -> dict[str, Any]:

@@ -22,6 +22,7 @@ from ..security.documents import DOMAIN_MAX
 from ..trajectories import user_trajectory
 from .model import FREE_TABLES, Scenario
 from .rules import RULES, ScenarioError
+from .unused import check_unused
 
 SECTIONS = {f.name for f in dataclasses.fields(Scenario)
             if dataclasses.is_dataclass(f.default_factory)}
@@ -67,8 +68,9 @@ def resolve(source: str | Path) -> Path:
     raise ScenarioError(f"scenario: unknown name {str(source)!r} (built-in: {names})")
 
 
-def load(source: str | Path, overrides: Iterable[str] = ()) -> Scenario:
-    """Read a scenario (name or path), apply overrides, validate."""
+def load(source: str | Path, overrides: Iterable[str] = (), mode: str | None = None) -> Scenario:
+    """Read a scenario (name or path), apply overrides, validate; ``mode`` ("run" or
+    "distributed", see ``scenarios.unused``): also refuse keys that would do nothing there."""
     path = resolve(source)
     try:
         doc = tomllib.loads(path.read_text(encoding="utf-8"))
@@ -77,7 +79,7 @@ def load(source: str | Path, overrides: Iterable[str] = ()) -> Scenario:
     except (OSError, UnicodeDecodeError) as exc:
         raise ScenarioError(f"{path.name}: cannot be read ({exc})") from None
     doc.setdefault("name", path.stem)
-    return from_dict(doc, overrides)
+    return from_dict(doc, overrides, mode)
 
 
 def parse_override(item: str) -> tuple[str, Any]:
@@ -94,11 +96,15 @@ def parse_override(item: str) -> tuple[str, Any]:
     return key, value
 
 
-def from_dict(doc: Mapping[str, Any], overrides: Iterable[str] = ()) -> Scenario:
-    """Build a validated scenario from a parsed document plus override strings."""
+def from_dict(doc: Mapping[str, Any], overrides: Iterable[str] = (),
+              mode: str | None = None) -> Scenario:
+    """Build a validated scenario from a parsed document plus override strings (``mode``:
+    see :func:`load`)."""
     flat = _flatten(doc)
+    overridden: set[str] = set()
     for item in overrides:
         key, value = parse_override(item)
+        overridden.add(key)
         name, _, sub = key.partition(".")
         if name in FREE_TABLES and sub:  # one entry of a user law's own table
             table = dict(flat.get(name, {}))
@@ -115,6 +121,9 @@ def from_dict(doc: Mapping[str, Any], overrides: Iterable[str] = ()) -> Scenario
         values[key] = RULES[key].check(key, value)
     scenario = _build(values)
     check_consistency(scenario)
+    idle = check_unused(scenario, values, mode, overridden)
+    if idle:  # file keys the overrides left doing nothing: back to their defaults
+        scenario = _build({k: v for k, v in values.items() if k not in idle})
     return scenario
 
 
@@ -232,19 +241,37 @@ def _check_vehicle(s: Scenario) -> None:
         )
 
 
+def _divides(whole: float, part: float) -> bool:
+    ratio = whole / part
+    return part <= whole * (1.0 + 1e-12) and math.isclose(ratio, round(ratio), abs_tol=1e-9)
+
+
 def _check_rates(s: Scenario) -> None:
-    """The control and record rates divide the physics rate."""
-    ratio = s.physics.rate / s.control.outer_rate
-    if s.control.outer_rate > s.physics.rate or not math.isclose(ratio, round(ratio), abs_tol=1e-9):
-        raise ScenarioError(
-            f"control.outer_rate: must divide physics.rate ({s.physics.rate:g} Hz) "
-            f"(got {s.control.outer_rate:g})"
-        )
-    if s.output.record_rate > s.physics.rate:
-        raise ScenarioError(
-            f"output.record_rate: must be <= physics.rate ({s.physics.rate:g} Hz) "
-            f"(got {s.output.record_rate:g})"
-        )
+    """The control and record rates divide the physics rate; the run is a whole number of
+    record periods (so its last sample is its end)."""
+    rate = s.physics.rate
+    if not _divides(rate, s.control.outer_rate):
+        raise ScenarioError(f"control.outer_rate: must divide physics.rate ({rate:g} Hz) "
+                            f"(got {s.control.outer_rate:g})")
+    if not _divides(rate, s.output.record_rate):
+        raise ScenarioError(f"output.record_rate: must divide physics.rate ({rate:g} Hz) into "
+                            f"whole steps ({_nearest(rate, s.output.record_rate)} do) (got "
+                            f"{s.output.record_rate:g})")
+    period = 1.0 / s.output.record_rate
+    if not math.isclose(s.duration / period, round(s.duration / period), abs_tol=1e-6):
+        raise ScenarioError(f"duration: must be a whole number of record periods (1/"
+                            f"output.record_rate = {period:g} s) so the run's end is recorded "
+                            f"(got {s.duration:g})")
+
+
+def _nearest(rate: float, want: float) -> str:
+    """The record rates below and above ``want`` that divide ``rate``, as text."""
+    steps = round(rate)
+    fits = [rate / d for d in range(1, steps + 1) if steps % d == 0]
+    lower = [f for f in fits if f < want]
+    upper = [f for f in fits if f > want]
+    near = ([f"{max(lower):g} Hz"] if lower else []) + ([f"{min(upper):g} Hz"] if upper else [])
+    return " and ".join(near)
 
 
 def _check_user_laws(s: Scenario) -> None:

@@ -110,7 +110,16 @@ class FailoverParams:
 
 @dataclass(frozen=True)
 class OutputParams:
-    record_rate: float = 100.0  # time-series sampling rate [Hz]
+    record_rate: float = 100.0  # time-series sampling rate [Hz]; must divide physics.rate
+    timeseries: str = "csv"  # csv (timeseries.csv) | none (metrics and figures only)
+
+
+@dataclass(frozen=True)
+class GroundParams:
+    """The ground plane: a vehicle below it has crashed and the run ends there."""
+
+    enabled: bool = True
+    height: float = 0.0  # z of the ground plane [m] (world frame, z up)
 
 
 @dataclass(frozen=True)
@@ -143,6 +152,7 @@ class Scenario:
     faults: FaultParams = field(default_factory=FaultParams)
     failover: FailoverParams = field(default_factory=FailoverParams)
     output: OutputParams = field(default_factory=OutputParams)
+    ground: GroundParams = field(default_factory=GroundParams)
 
     @property
     def vehicles(self) -> int:

@@ -79,6 +79,17 @@ class Choice:
 
 
 @dataclass(frozen=True)
+class Flag:
+    def describe(self) -> str:
+        return "true or false"
+
+    def check(self, key: str, v: Any) -> bool:
+        if not isinstance(v, bool):
+            raise ScenarioError(f"{key}: must be {self.describe()} (got {v!r:.60})")
+        return v
+
+
+@dataclass(frozen=True)
 class Text:
     max_len: int = 500
 
@@ -367,4 +378,8 @@ RULES: dict[str, Any] = {
     "failover.rejoin": Num(0.0, allow_inf=True),
     # [output]
     "output.record_rate": Num(0.1, 100_000.0),
+    "output.timeseries": Choice(("csv", "none")),
+    # [ground]
+    "ground.enabled": Flag(),
+    "ground.height": Num(-1e4, 1e4),
 }

@@ -24,6 +24,7 @@ reserves no more than it is about to use.
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 from collections.abc import Callable
@@ -31,6 +32,7 @@ from collections.abc import Callable
 import numpy as np
 from numpy.typing import NDArray
 
+from .. import signals
 from ..comms.contracts import SwarmSnapshot, Transport
 from ..comms.ideal import IdealTransport
 from ..control import analyse
@@ -48,6 +50,8 @@ from .tick_loop import (
     BAD_TORQUE,
     COMPLETED,
     DIVERGED,
+    GROUND_COLLISION,
+    S_GROUNDED,
     S_REC,
     S_STEP,
     T_FAILSAFE,
@@ -64,6 +68,7 @@ from .transports import make_transport
 
 Array = NDArray[np.float64]
 Progress = Callable[[float], None]
+Checkpoint = Callable[[Result], None]
 CHUNK_VEHICLE_STEPS = 200_000  # vehicle-steps per call with the ideal transport
 RESERVE_BYTES = 64 * 2**20  # records reserved at once before growing by doubling
 
@@ -81,7 +86,7 @@ def _outer_buffers(s: Scenario) -> OuterBuffers:
         lost=np.zeros(nf, dtype=bool), hold=f3.copy(), leader=np.zeros(10), lp=f3.copy(),
         lv=f3.copy(), la=f3.copy(), age=np.zeros(nf), rep=f3.copy(), fpos=f3.copy(),
         cells=grid.cells, heads=grid.heads, nxt=grid.nxt,
-        step=np.zeros(3, dtype=np.int64), totals=totals,
+        step=np.zeros(4, dtype=np.int64), totals=totals,
     )
 
 
@@ -146,7 +151,8 @@ def _tick_params(s: Scenario, transport: Transport) -> TickParams:
         silent = transport.leader_silent or (math.inf, math.inf)
     return TickParams(inner=inner_params(s), outer=outer_params(s), steps=steps,
                       outer_div=outer_div, rec_div=rec_div, silent_start=float(silent[0]),
-                      silent_end=float(silent[1]))
+                      silent_end=float(silent[1]),
+                      ground=s.ground.height if s.ground.enabled else -math.inf)
 
 
 def _bad_torque(s: Scenario, ib: InnerBuffers, t: float) -> str:
@@ -174,9 +180,29 @@ def _result(s: Scenario, ib: InnerBuffers, ob: OuterBuffers, rec: Records, stats
     )
 
 
+class _Checkpoints:
+    """Calls ``write`` with the run so far every ``every`` s of wall time, and at least ten
+    times its own cost apart (a checkpoint of a big run takes a while)."""
+
+    def __init__(self, write: Checkpoint | None, every: float) -> None:
+        self.write, self.every = write, every
+        self.due = time.perf_counter() + every
+
+    def maybe(self, partial: Callable[[], Result]) -> None:
+        if self.write is None or time.perf_counter() < self.due:
+            return
+        c0 = time.perf_counter()
+        self.write(partial())
+        self.due = time.perf_counter() + max(self.every, 10.0 * (time.perf_counter() - c0))
+
+
+# long: the chunked run as one loop (views, references, records, statuses), each step a call
 def simulate(s: Scenario, transport: Transport | None = None,
-             progress: Progress | None = None) -> Result:
-    """Run one scenario to its end (or divergence, or Ctrl-C) and return everything recorded."""
+             progress: Progress | None = None, checkpoint: Checkpoint | None = None,
+             checkpoint_every: float = 30.0) -> Result:
+    """Run one scenario to its end (or divergence, a ground collision, a stop signal) and
+    return everything recorded; ``checkpoint`` gets the run so far (``exit_status``
+    "running: ...") every ``checkpoint_every`` s of wall time."""
     t_wall = time.perf_counter()
     traj = build_trajectory(s.leader, s.trajectory_params)
     transport = transport or make_transport(s)
@@ -188,6 +214,7 @@ def simulate(s: Scenario, transport: Transport | None = None,
     loops, user = loops_for(s), user_laws(s, ib.state)
     chunk = max(1, CHUNK_VEHICLE_STEPS // (s.vehicles * p.outer_div)) if ideal else 1
     exit_status = "completed"
+    checkpoints = _Checkpoints(checkpoint, checkpoint_every)
     try:
         while True:
             k = int(ob.step[S_STEP])
@@ -199,17 +226,29 @@ def simulate(s: Scenario, transport: Transport | None = None,
             status = loops.run_ticks(p, user, refs, chunk, not ideal, ib, ob, rec)
             if progress is not None and ob.step[S_REC] > 0:
                 progress(float(rec.t[ob.step[S_REC] - 1]))
+            checkpoints.maybe(functools.partial(
+                _result, s, ib, ob, rec, {},
+                f"running: checkpoint at t={ob.step[S_STEP] * dt:.3f} s", t_wall))
             if status == COMPLETED:
+                break
+            if (stop := signals.requested()) is not None:
+                exit_status = f"interrupted by {stop.name} at t={ob.step[S_STEP] * dt:.3f} s"
                 break
             if status == BAD_TORQUE:
                 exit_status = _bad_torque(s, ib, ob.step[S_STEP] * dt)
+                break
+            if status == GROUND_COLLISION:
+                v = int(ob.step[S_GROUNDED]) - 1
+                z = ib.state[v, 2]
+                exit_status = (f"ground collision: vehicle {v} at z={z:.3f} m below the ground "
+                               f"plane z={s.ground.height:g} m at t={ob.step[S_STEP] * dt:.3f} s")
                 break
             if status == DIVERGED:
                 t_end = ob.step[S_STEP] * dt
                 exit_status = f"diverged: state left the finite range by t={t_end:.3f} s"
                 break
     except KeyboardInterrupt:
-        exit_status = f"interrupted at t={ob.step[S_STEP] * dt:.3f} s"
+        exit_status = f"interrupted by SIGINT at t={ob.step[S_STEP] * dt:.3f} s"
     finally:
         stats = close_transport(transport)
     return _result(s, ib, ob, rec, stats, exit_status, t_wall)

@@ -55,7 +55,8 @@ def outer_params(s: Scenario) -> OuterParams:
     return OuterParams(
         quad=model(s.vehicle), cascade=cascade_gains(s.control),
         formation=formation_gains(s.formation),
-        failsafe=failsafe_gains(fs.timeout, fs.action, fs.land_speed, 1.0 / s.control.outer_rate),
+        failsafe=failsafe_gains(fs.timeout, fs.action, fs.land_speed, 1.0 / s.control.outer_rate,
+                                s.ground.height if s.ground.enabled else 0.0),
         formation_user=law is not None, position_user=is_spec(s.control.position_controller),
     )
 

@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import dataclasses
 
+from .. import signals
 from ..scenarios.model import Scenario
-from .engine import Progress, simulate
+from .engine import Checkpoint, Progress, simulate
 from .result import Result
 
 
@@ -22,10 +23,19 @@ def comparison_scenarios(s: Scenario) -> dict[str, Scenario]:
     return out
 
 
-def run(s: Scenario, progress: Progress | None = None) -> Result:
-    """Simulate a scenario and, if it asks, its comparison runs."""
-    res = simulate(s, progress=progress)
-    for name, other in comparison_scenarios(s).items():
-        if not res.exit_status.startswith("interrupted"):
-            res.comparisons[name] = simulate(other, progress=progress)
+def run(s: Scenario, progress: Progress | None = None, checkpoint: Checkpoint | None = None,
+        checkpoint_every: float = 30.0) -> Result:
+    """Simulate a scenario and, if it asks, its comparison runs (not after a stop signal);
+    ``checkpoint`` (see ``simulate``) also gets the finished main run while they fly."""
+    res = simulate(s, progress=progress, checkpoint=checkpoint,
+                   checkpoint_every=checkpoint_every)
+    others = comparison_scenarios(s)
+    if others and checkpoint is not None:
+        checkpoint(res)
+    for name, other in others.items():
+        if res.exit_status.startswith("interrupted") or signals.requested() is not None:
+            break
+        res.comparisons[name] = simulate(other, progress=progress)
+        if res.comparisons[name].exit_status.startswith("interrupted"):
+            break
     return res

@@ -18,6 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..control.failsafe import guard_update
+from ..control.modes import Mode
 from ..formation.potentials import radius_error
 from ..jit import njit
 from .inner_loop import (
@@ -32,8 +33,12 @@ from .neighbours import min_distance, repulsion
 from .outer_loop import OuterParams, follower_commands, leader_command
 
 Array = NDArray[np.float64]
-PAUSED, COMPLETED, DIVERGED, BAD_TORQUE = 0, 1, 2, 3
+PAUSED, COMPLETED, DIVERGED, BAD_TORQUE, GROUND_COLLISION = 0, 1, 2, 3, 4
 POSITION_LIMIT = 1e5  # [m] beyond this a run is declared diverged
+LAND = int(Mode.LAND)
+# [m/s] a follower in failsafe "land" touching the ground slower than this has landed; faster
+# (or any other vehicle below the ground) has crashed
+TOUCHDOWN_SPEED = 1.0
 
 
 class TickParams(NamedTuple):
@@ -46,6 +51,7 @@ class TickParams(NamedTuple):
     rec_div: int  # physics steps per record
     silent_start: float  # the ideal transport's leader is silent in [start, end) [s]
     silent_end: float
+    ground: float  # z of the ground plane [m]; -inf: no ground
 
 
 class OuterBuffers(NamedTuple):
@@ -66,7 +72,8 @@ class OuterBuffers(NamedTuple):
     cells: NDArray[np.int64]  # neighbour grid buffers (sim.neighbours.Grid)
     heads: NDArray[np.int64]
     nxt: NDArray[np.int64]
-    step: NDArray[np.int64]  # (3,) [next physics step, records written, leader sent once]
+    step: NDArray[np.int64]  # (4,) [next physics step, records written, leader sent once,
+    #                          1 + the vehicle that hit the ground (0: none)]
     totals: Array  # (6,) [max |x~|, max |sigma|, max |sigma'|, min sep, last sep, failsafe s]
 
 
@@ -83,7 +90,7 @@ class Records(NamedTuple):
     att: Array  # (R, N) attitude tracking error [rad]
     sep: Array  # (R,) closest follower pair [m]
 
-S_STEP, S_REC, S_HAS_LEADER = range(3)
+S_STEP, S_REC, S_HAS_LEADER, S_GROUNDED = range(4)
 T_PE, T_SIGMA, T_SIGMA_RATE, T_MIN_SEP, T_LAST_SEP, T_FAILSAFE = range(6)
 
 
@@ -190,6 +197,17 @@ def _finite(state):
 
 
 @njit(cache=True)
+def crashed(state, modes, ground):
+    """1 + the first vehicle below the ground plane that has not landed on it, or 0."""
+    for v in range(state.shape[0]):
+        if state[v, 2] < ground:
+            landing = modes[v] == LAND and state[v, 5] > -TOUCHDOWN_SPEED
+            if not landing:
+                return v + 1
+    return 0
+
+
+@njit(cache=True)
 def _totals(ob, pe, smax, srate):
     ob.totals[T_PE] = max(ob.totals[T_PE], pe)
     ob.totals[T_SIGMA] = max(ob.totals[T_SIGMA], smax)
@@ -203,7 +221,8 @@ def run_ticks(p, user, refs, max_ticks, external, ib, ob, rec):
 
     PAUSED: stopped before the next tick (its view comes from outside, or the chunk is
     full); COMPLETED: the last step was recorded; DIVERGED; BAD_TORQUE: a user rate law
-    gave a non-finite torque (``ib.flags``: which vehicle). ``external``: lp/lv/la/age/rep
+    gave a non-finite torque (``ib.flags``: which vehicle); GROUND_COLLISION: a vehicle went
+    below the ground plane (``ob.step[S_GROUNDED]``: which). ``external``: lp/lv/la/age/rep
     of ``ob`` hold a transport's view for the first tick. ``user`` = (rate gains, rate
     states, formation gains, position gains) of user laws (``plugins.user_laws``).
     """
@@ -249,3 +268,7 @@ def run_ticks(p, user, refs, max_ticks, external, ib, ob, rec):
         ob.step[S_STEP] = nxt_k
         if not _finite(ib.state):
             return DIVERGED
+        hit = crashed(ib.state, ob.modes, p.ground)
+        if hit:
+            ob.step[S_GROUNDED] = hit
+            return GROUND_COLLISION
