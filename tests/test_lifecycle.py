@@ -226,3 +226,86 @@ def test_ground_collision_ends_the_run(tmp_path: Path) -> None:
     m = json.loads((out / "metrics.json").read_text())
     assert m["exit_status"] == "completed" and m["verdict"]["ground"]["threshold"] is None
     assert m["verdict"]["ground"]["pass"] is True
+
+
+def read_until(proc: subprocess.Popen, text: str, timeout: float = 120.0) -> str:
+    """Lines of the child's stderr up to the one holding ``text``."""
+    seen = []
+    end = time.monotonic() + timeout
+    assert proc.stderr is not None
+    while time.monotonic() < end:
+        line = proc.stderr.readline()
+        assert line, "".join(seen)
+        seen.append(line)
+        if text in line:
+            return "".join(seen)
+    raise AssertionError("".join(seen))
+
+
+def test_big_outputs_are_announced_before_the_run(tmp_path: Path) -> None:
+    """A day at 100 Hz: the sizes and the ways out come before the run starts; records that
+    cannot fit in memory are refused."""
+    out = tmp_path / "o"
+    proc = start("run", "paper-fig3", "--out", str(out), "--no-plots", "--set", "duration=86400")
+    note = read_until(proc, "skyflock: note: this run records")
+    proc.send_signal(signal.SIGTERM)
+    proc.communicate(timeout=120)
+    assert proc.returncode == 143
+    assert "8,640,001 samples of 4 vehicles" in note and "--set output.timeseries=none" in note
+    assert "GB of timeseries.csv" in note
+    (out / "metrics.json").write_text("kept")
+    one_error_line(cli("run", "paper-fig3", "--out", str(out), "--set", "duration=86400",
+                       "--set", "output.record_rate=1000", "--set", "output.timeseries=none"),
+                   "output.record_rate: the run would hold about")
+    assert (out / "metrics.json").read_text() == "kept"  # a refused run removes nothing
+
+
+@pytest.mark.slow
+def test_launch_stops_on_sigterm_with_what_the_agents_recorded(tmp_path: Path) -> None:
+    """SIGTERM to `skyflock launch`: the agents stop, their records are merged and written,
+    the launch says which signal and exits 143."""
+    out = tmp_path / "o"
+    proc = start("launch", "paper-fig6", "--out", str(out), "--no-plots", "--set",
+                 "duration=60")
+    wait_for(out / "launch.json")
+    time.sleep(3.0)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 143, err
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["exit_status"].startswith("interrupted by SIGTERM at t=")
+    assert 0.5 < m["simulated_time"] < 60.0
+    assert set(m["comms"]["agent_exit_codes"].values()) == {143}
+    assert (out / "timeseries.csv").stat().st_size > 0
+
+
+@pytest.mark.slow
+def test_agent_stops_on_sighup(tmp_path: Path) -> None:
+    """A hand-started agent (a closed ssh session: SIGHUP) writes its records and exits
+    129."""
+    proc = start("agent", "paper-fig6", "--id", "0", "--out", str(tmp_path), "--start-at",
+                 f"{time.time() + 3.0:.3f}", "--set", "duration=60")
+    time.sleep(7.0)
+    proc.send_signal(signal.SIGHUP)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 129, err
+    assert "vehicle 0: interrupted by SIGHUP at t=" in out
+    stats = json.loads((tmp_path / "vehicle-0.json").read_text())
+    assert stats["status"].startswith("interrupted by SIGHUP")
+
+
+@pytest.mark.slow
+def test_experiment_stops_on_sigint_with_the_rows_so_far(tmp_path: Path) -> None:
+    """Ctrl-C during a loss sweep: the run in flight ends, its row is written, exit 130."""
+    out = tmp_path / "o"
+    proc = start("experiment", "loss", "paper-fig6", "--loss", "0,10", "--qos", "qos2",
+                 "--seeds", "1", "--injector", "cyclone", "--set", "duration=30",
+                 "--out", str(out))
+    wait_for(out / "runs" / "qos2-loss0-seed1" / "launch.json")
+    time.sleep(3.0)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    rows = (out / "loss.csv").read_text().splitlines()
+    assert len(rows) == 2  # the header and the interrupted run, no second run
+    assert not (out / "runs" / "qos2-loss10-seed1").exists()

@@ -183,15 +183,16 @@ def _run(args: argparse.Namespace) -> int:
 def _ready(scenario, out: Path) -> None:
     """The checks before a run or launch: the leader's path can be flown, the output folder
     takes the outputs (stale ones removed), and a big run is announced."""
-    from .outputs import check_size, prepare_out
+    from .outputs import check_size, prepare_out, remove_stale
     from .sim.reach import check_reach
 
     check_reach(scenario)
-    removed = prepare_out(out)
+    prepare_out(out)
+    note = check_size(scenario, out)
+    removed = remove_stale(out)  # only once the run will go ahead
     if removed:
         print(f"skyflock: note: replacing an earlier run's {', '.join(removed)} in {out}/",
               file=sys.stderr)
-    note = check_size(scenario, out)
     if note:
         print(f"skyflock: note: {note}", file=sys.stderr)
 

@@ -30,9 +30,8 @@ class OutputError(ValueError):
     """The output folder cannot take a run's outputs; the message is one line."""
 
 
-def prepare_out(out: Path, option: str = "--out") -> list[str]:
-    """Make ``out`` ready before anything runs: a folder (created) that can be written, with
-    no outputs of an earlier run in it. Returns the names of the stale files removed."""
+def prepare_out(out: Path, option: str = "--out") -> None:
+    """Make ``out`` ready before anything runs: a folder (created) that can be written."""
     for place in (out, *out.parents):
         if place.exists() or place.is_symlink():
             if not place.is_dir():
@@ -46,6 +45,10 @@ def prepare_out(out: Path, option: str = "--out") -> list[str]:
     except OSError as exc:
         raise OutputError(f"{option}: cannot write in {str(out)!r} "
                           f"({exc.strerror or exc})") from None
+
+
+def remove_stale(out: Path) -> list[str]:
+    """Remove what an earlier run wrote into ``out`` (:data:`RUN_FILES`); return their names."""
     removed = []
     for name in RUN_FILES:
         if (out / name).is_file():
