@@ -309,3 +309,17 @@ def test_experiment_stops_on_sigint_with_the_rows_so_far(tmp_path: Path) -> None
     rows = (out / "loss.csv").read_text().splitlines()
     assert len(rows) == 2  # the header and the interrupted run, no second run
     assert not (out / "runs" / "qos2-loss10-seed1").exists()
+
+
+def test_divergence_ends_the_run_with_exit_code_1(tmp_path: Path) -> None:
+    """Without the ground and without drag, a vehicle the baseline cannot hold falls past
+    the finite range (1e5 m): the run ends there, says so, exit code 1."""
+    out = tmp_path / "o"
+    p = cli("run", "paper-fig3", "--out", str(out), "--no-plots", "--set", "duration=1000",
+            "--set", "output.record_rate=1", "--set", "ground.enabled=false",
+            "--set", "uncertainty.torque=[0, 2, 0]", "--set", "control.rate_controller='baseline'",
+            "--set", "vehicle.drag_translational=0")
+    assert p.returncode == 1, p.stderr
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["exit_status"].startswith("diverged: state left the finite range by t=")
+    assert m["verdict"]["completed"]["pass"] is False and m["converged"] is False

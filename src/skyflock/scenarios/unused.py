@@ -76,7 +76,8 @@ def _why_unused(s: Scenario, key: str, mode: str | None) -> str | None:
     section, _, name = key.partition(".")
     if mode == "run" and key.startswith(DISTRIBUTED_ONLY):
         return "'skyflock run' (one process; it acts in 'skyflock launch' and 'agent')"
-    if mode == "run" and s.transport == "ideal" and section in ("dds", "qos"):
+    if mode == "run" and s.transport == "ideal" and (
+            section in ("dds", "qos") or key in ("faults.delay", "faults.jitter")):
         return IDEAL_RUN
     if section == "qos" and s.dds.qos != "custom":
         return f"dds.qos = {s.dds.qos!r} (the [qos] table is the 'custom' profile)"
