@@ -25,8 +25,8 @@ SRC = Path(__file__).resolve().parents[1] / "src" / PACKAGE
 # Bottom first. A unit may import the units of the layers below its own, and nothing else:
 # units that share a layer are independent of each other.
 LAYERS: tuple[tuple[str, ...], ...] = (
-    ("skyflock", "jit", "signals"),  # the package root (its version only), the Numba shim of
-    #                                  every law, stopping on SIGINT/SIGTERM/SIGHUP
+    ("version", "jit", "signals"),  # the version, the Numba shim of every law, stopping on
+    #                                 SIGINT/SIGTERM/SIGHUP
     ("vec3", "plugins"),  # 3-vectors as tuples (the laws' value type); finding named laws
     ("dynamics",),  # the quadrotor model (paper eq. 1-7)
     ("control", "formation", "trajectories"),  # the laws: L1 and cascade, potentials, paths
@@ -38,8 +38,10 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("outputs",),  # a Result on disk: metrics.json, timeseries.csv and the figures
     ("distributed",),  # one process per vehicle over DDS, launched and recorded
     ("experiments",),  # sweeps and failover trials over distributed launches
+    ("api",),  # the Python API: run, load, scenarios, Run
     ("cli",),  # the skyflock command
     ("__main__",),  # python -m skyflock
+    ("skyflock",),  # the package root: the version, and the API's names on first use
 )
 
 # Imports that break the order today, as (importing module, imported module), each with the
@@ -183,8 +185,9 @@ def test_an_upward_import_is_a_violation(tmp_path: Path) -> None:
     files = {
         "__init__.py": "",
         "jit.py": "",
+        "version.py": "",
         "dynamics/__init__.py": "from ..jit import njit\n",
-        "dynamics/law.py": "from .. import __version__\n"
+        "dynamics/law.py": "from ..version import __version__\n"
                            "def f():\n    from ..sim import engine\n",
         "control/__init__.py": "from ..dynamics import law\nfrom ..formation import ring\n",
         "formation/ring.py": "",

@@ -13,7 +13,7 @@ import warnings
 from collections.abc import Sequence
 from pathlib import Path
 
-from . import __version__
+from .version import __version__
 
 EXIT_USAGE = 2
 INTERFACE_HELP = "network interface (default lo: this machine only)"

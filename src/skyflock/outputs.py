@@ -124,9 +124,10 @@ def write_checkpoint(res: Result, out: Path) -> None:
     write_json(out / "metrics.json", metrics)
 
 
-def write_outputs(res: Result, out: Path, plots: bool = True) -> dict[str, Any]:
+def write_outputs(res: Result, out: str | Path, plots: bool = True) -> dict[str, Any]:
     """metrics.json, timeseries.csv (unless output.timeseries is "none") and (unless
-    ``plots`` is False) the figures."""
+    ``plots`` is False) the figures, in the folder ``out``."""
+    out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     metrics = summarize(res)
     write_json(out / "metrics.json", metrics)

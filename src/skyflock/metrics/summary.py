@@ -203,7 +203,8 @@ def _l1_metrics(res: Result, a: Any) -> dict[str, Any]:
     )
 
 
-COMPARED = ("converged", "verdict", "exit_status", "leader_tracking_error_rms", "leader_tracking_error_max",
+COMPARED = ("converged", "verdict", "exit_status", "leader_tracking_error_rms",
+            "leader_tracking_error_max",
             "attitude_tracking_error_rms", "formation_radius_error_final",
             "formation_radius_error_rms", "min_follower_separation", "settling_time",
             "rate_controller")

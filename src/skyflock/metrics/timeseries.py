@@ -22,19 +22,36 @@ COLUMNS = (
 )
 
 
-def write_csv(res: Result, path: Path) -> None:
+def _table(res: Result) -> np.ndarray:
+    """(samples x vehicles, 22) float table, the columns of :data:`COLUMNS`."""
     rn, n = res.states.shape[:2]
     t = np.repeat(res.times, n)
     vid = np.tile(np.arange(n), rn)
     role = (vid > 0).astype(float)
     rad = np.zeros((rn, n))
     rad[:, 1:] = res.radius_error
-    table = np.column_stack(
+    return np.column_stack(
         (
             t, vid, role, res.modes.reshape(-1), res.states.reshape(-1, 12),
             np.repeat(res.reference, n, axis=0), rad.reshape(-1),
             res.prediction_error.reshape(-1), res.lyapunov.reshape(-1),
         )
     )
+
+
+def records(res: Result) -> np.ndarray:
+    """The time series as a NumPy record array with the fields of :data:`COLUMNS` (vehicle,
+    role and mode as integers)."""
+    names = COLUMNS.split(",")
+    ints = {"vehicle", "role", "mode"}
+    dtype = [(c, np.int64 if c in ints else np.float64) for c in names]
+    table = _table(res)
+    out = np.empty(len(table), dtype=dtype)
+    for i, c in enumerate(names):
+        out[c] = table[:, i]
+    return out.view(np.recarray)
+
+
+def write_csv(res: Result, path: Path) -> None:
     fmt = ["%.4f", "%d", "%d", "%d"] + ["%.9g"] * 18
-    np.savetxt(path, table, delimiter=",", header=COLUMNS, comments="", fmt=fmt)
+    np.savetxt(path, _table(res), delimiter=",", header=COLUMNS, comments="", fmt=fmt)

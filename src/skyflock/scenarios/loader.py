@@ -68,9 +68,12 @@ def resolve(source: str | Path) -> Path:
     raise ScenarioError(f"scenario: unknown name {str(source)!r} (built-in: {names})")
 
 
-def load(source: str | Path, overrides: Iterable[str] = (), mode: str | None = None) -> Scenario:
+def load(source: str | Path, overrides: Iterable[str] | str = (),
+         mode: str | None = None) -> Scenario:
     """Read a scenario (name or path), apply overrides, validate; ``mode`` ("run" or
     "distributed", see ``scenarios.unused``): also refuse keys that would do nothing there."""
+    if isinstance(overrides, str):  # one override, not its characters
+        overrides = [overrides]
     path = resolve(source)
     try:
         doc = tomllib.loads(path.read_text(encoding="utf-8"))
