@@ -58,7 +58,9 @@ def test_silent_leader_puts_followers_in_failsafe_and_back() -> None:
     assert drift.max() < 0.05
     m = summarize(res)
     assert abs(m["comms"]["failsafe_time"] - 3 * (3.0 - timeout)) < 3 * 0.05
-    assert m["converged"] is True
+    # the formation is back, but the verdict says the leader was gone for a while
+    failed = {k for k, c in m["verdict"].items() if not c["pass"]}
+    assert failed == {"links"} and m["converged"] is False
 
 
 def test_land_failsafe_descends() -> None:

@@ -26,6 +26,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from ..control.modes import Mode
 from ..dynamics import POS
 from ..sim.result import Result
 
@@ -149,17 +150,21 @@ def verdict(res: Result, m: Measured) -> dict[str, dict[str, Any]]:
 
 
 def _link_health(res: Result) -> dict[str, Any] | None:
-    """Follower-time in failsafe (leader data too old) over the run, when links can fail."""
+    """The share of follower-time in failsafe (HOLD or LAND: leader data too old), counted
+    from each follower's first tick in formation (before it, no leader sample has come yet),
+    when links can fail: runs over DDS, or with a silent leader."""
     s = res.scenario
-    c = res.comm
-    faulty = s.transport != "ideal" or bool(s.faults.leader_silent) or "failsafe_time" in c
-    if not faulty or not len(res.times):
+    faulty = s.transport != "ideal" or bool(s.faults.leader_silent) or "failsafe_time" in res.comm
+    if not faulty or not len(res.times) or s.followers == 0:
         return None
-    span = s.followers * float(res.times[-1] - res.times[0])
-    share = float(c.get("failsafe_time", 0.0)) / span if span > 0 else 0.0
+    modes = res.modes[:, 1:]
+    established = np.maximum.accumulate(modes == int(Mode.FORMATION), axis=0)
+    failsafe = (modes == int(Mode.HOLD)) | (modes == int(Mode.LAND))
+    count = int(np.sum(established))
+    share = float(np.sum(failsafe & established)) / count if count else 1.0
     return _criterion(share, "<=", FAILSAFE_FRACTION, share <= FAILSAFE_FRACTION,
                       "share of follower-time in failsafe (leader data older than "
-                      "failsafe.timeout) <= 1 %")
+                      "failsafe.timeout) after the first leader sample <= 1 %")
 
 
 NOT = {"<": ">=", "<=": ">", ">=": "<", "==": "!="}
