@@ -21,7 +21,7 @@ from ..plugins import PluginError, is_spec
 from ..security.documents import DOMAIN_MAX
 from ..trajectories import user_trajectory
 from .model import FREE_TABLES, Scenario
-from .rules import RULES, ScenarioError
+from .rules import RULES, ScenarioError, did_you_mean
 
 SECTIONS = {f.name for f in dataclasses.fields(Scenario)
             if dataclasses.is_dataclass(f.default_factory)}
@@ -56,15 +56,19 @@ def describe_builtin() -> list[tuple[str, str]]:
 def resolve(source: str | Path) -> Path:
     """A built-in name or a path to a TOML file."""
     p = Path(source)
+    known = builtin_scenarios()
+    names = ", ".join(known) or "none installed"
+    if p.is_dir():
+        raise ScenarioError(f"scenario: {str(source)!r} is a directory; expected a TOML file or "
+                            f"a built-in name (built-in: {names})")
     if p.suffix == ".toml" or p.exists():
         if not p.is_file():
             raise ScenarioError(f"scenario: no such file {str(source)!r}")
         return p
-    known = builtin_scenarios()
     if str(source) in known:
         return known[str(source)]
-    names = ", ".join(known) or "none installed"
-    raise ScenarioError(f"scenario: unknown name {str(source)!r} (built-in: {names})")
+    hint = did_you_mean(str(source), known)
+    raise ScenarioError(f"scenario: unknown name {str(source)!r}{hint} (built-in: {names})")
 
 
 def load(source: str | Path, overrides: Iterable[str] = ()) -> Scenario:
@@ -105,6 +109,8 @@ def from_dict(doc: Mapping[str, Any], overrides: Iterable[str] = ()) -> Scenario
             table[sub] = value
             flat[name] = table
             continue
+        if key in SECTIONS:  # a section's name used as a key: say so, and how to set one
+            raise ScenarioError(_section_as_key(key, value))
         if key not in RULES:
             raise ScenarioError(_unknown(key))
         flat[key] = value
@@ -114,6 +120,8 @@ def from_dict(doc: Mapping[str, Any], overrides: Iterable[str] = ()) -> Scenario
             raise ScenarioError(_unknown(key))
         values[key] = RULES[key].check(key, value)
     scenario = _build(values)
+    if "initial.radius" not in values:  # the user chose no start size: one that fits the swarm
+        scenario = fit_start(scenario)
     check_consistency(scenario)
     return scenario
 
@@ -133,7 +141,7 @@ def _flatten(doc: Mapping[str, Any]) -> dict[str, Any]:
                     raise ScenarioError(_unknown(f"{key}.{sub}"))
                 flat[f"{key}.{sub}"] = v
         elif isinstance(value, Mapping):
-            raise ScenarioError(_unknown(key))
+            raise ScenarioError(_unknown_section(key))
         else:
             flat[key] = value
     return flat
@@ -144,14 +152,42 @@ def _printable(key: str) -> str:
     return key if key.isprintable() and key.strip() == key and key else repr(key)
 
 
+def _section_keys(section: str) -> list[str]:
+    return sorted(k.split(".", 1)[1] for k in RULES if k.startswith(section + "."))
+
+
+def _top_names() -> list[str]:
+    """The top-level keys and the sections, as a scenario file has them."""
+    return sorted([k for k in RULES if "." not in k] + [f"[{s}]" for s in SECTIONS])
+
+
 def _unknown(key: str) -> str:
     shown = _printable(str(key))
     section = str(key).split(".", 1)[0]
     if "." in key and section in SECTIONS:
-        keys = sorted(k.split(".", 1)[1] for k in RULES if k.startswith(section + "."))
-        return f"{shown}: unknown key (known in [{section}]: {', '.join(keys)})"
-    top = sorted([k for k in RULES if "." not in k] + [f"[{s}]" for s in SECTIONS])
-    return f"{shown}: unknown key (known: {', '.join(top)})"
+        keys = _section_keys(section)
+        hint = did_you_mean(key, [f"{section}.{k}" for k in keys])
+        return f"{shown}: unknown key{hint} (known in [{section}]: {', '.join(keys)})"
+    if "." in key:  # a section that does not exist: the closest key of the sections that do
+        hint = did_you_mean(key, [k for k in RULES if "." in k])
+        sections = ", ".join(f"[{s}]" for s in sorted(SECTIONS))
+        return f"{shown}: unknown section [{_printable(section)}]{hint} (sections: {sections})"
+    hint = did_you_mean(key, [k for k in RULES if "." not in k] + sorted(SECTIONS))
+    return f"{shown}: unknown key{hint} (known: {', '.join(_top_names())})"
+
+
+def _unknown_section(name: str) -> str:
+    """A table in the file whose name is no section."""
+    hint = did_you_mean(str(name), sorted(SECTIONS), shown="[{}]")
+    sections = ", ".join(f"[{s}]" for s in sorted(SECTIONS))
+    return f"[{_printable(str(name))}]: unknown section{hint} (sections: {sections})"
+
+
+def _section_as_key(section: str, value: Any) -> str:
+    """``--set formation=3``: a section is set one key at a time."""
+    keys = _section_keys(section)
+    return (f"{section}: is a section; set one of its keys as {section}.KEY=VALUE "
+            f"(keys in [{section}]: {', '.join(keys)}) (got {value!r:.60})")
 
 
 def _build(values: Mapping[str, Any]) -> Scenario:
@@ -182,11 +218,39 @@ def _check_wedge(f: FormationParams) -> None:
                             f"{need:.4g} (got {f.wedge_angle_deg:g})")
 
 
+RANDOM_FILL = 0.4  # a random start covers at most this fraction of its disc (jamming: 0.547)
+
+
+def start_radius_needed(s: Scenario) -> float:
+    """The smallest initial.radius whose start layout leaves 1.2 L between the followers
+    (with initial.jitter): a ring of F followers, the wedge's slots (r apart on an arm, the
+    first pair 2 r sin(angle) apart), or a random disc (at RANDOM_FILL of it covered)."""
+    i, f, n = s.initial, s.formation, s.followers
+    gap = 1.2 * f.spacing
+    if i.layout == "random":
+        return gap * (1.0 + 0.5 * math.sqrt(n / RANDOM_FILL))
+    if n <= 1:
+        return 0.0
+    if f.law == "wedge":
+        return (gap + 2.0 * i.jitter) / min(1.0, 2.0 * math.sin(math.radians(f.wedge_angle_deg)))
+    return (gap + 2.0 * i.jitter) / (2.0 * math.sin(math.pi / n))
+
+
+def fit_start(s: Scenario) -> Scenario:
+    """``s`` with initial.radius raised, when its default is too small for the swarm, to the
+    smallest that fits (rounded up to 0.1 m); the resolved scenario records it."""
+    need = start_radius_needed(s)
+    if need <= s.initial.radius:
+        return s
+    radius = math.ceil(need * 10.0) / 10.0
+    return dataclasses.replace(s, initial=dataclasses.replace(s.initial, radius=radius))
+
+
 def _check_wedge_start(s: Scenario) -> None:
     """A wedge start (slots initial.radius apart) must leave 1.2 L between the followers."""
     i, f = s.initial, s.formation
     gap = min(i.radius, 2.0 * i.radius * math.sin(math.radians(f.wedge_angle_deg)))
-    if s.followers > 1 and gap - 2.0 * i.jitter < 1.2 * f.spacing:
+    if s.followers > 1 and i.radius < start_radius_needed(s):
         raise ScenarioError(f"initial.radius: a wedge start with slots {i.radius:g} m apart and "
                             f"jitter {i.jitter:g} m leaves {gap - 2.0 * i.jitter:.4g} m between "
                             f"followers, need >= 1.2 L = {1.2 * f.spacing:.4g} m")
@@ -300,9 +364,8 @@ def _check_start(s: Scenario) -> None:
     if i.layout == "ring" and f.law == "wedge":
         _check_wedge_start(s)
     elif i.layout == "ring" and s.followers > 1:
-        gap = 2.0 * i.radius * math.sin(math.pi / s.followers) - 2.0 * i.jitter
-        if gap < 1.2 * f.spacing:
-            need_r = (1.2 * f.spacing + 2.0 * i.jitter) / (2.0 * math.sin(math.pi / s.followers))
+        need_r = start_radius_needed(s)
+        if i.radius < need_r:
             raise ScenarioError(
                 f"initial.radius: {s.followers} followers starting on a ring with jitter "
                 f"{i.jitter:g} m need radius >= {need_r:.4g} m to start 1.2 L apart "

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import difflib
 import math
 import re
+from collections.abc import Iterable
 from dataclasses import dataclass
 from itertools import pairwise
 from typing import Any
@@ -17,7 +19,22 @@ class ScenarioError(ValueError):
 
 
 def _fmt(x: float) -> str:
+    if isinstance(x, int) and not isinstance(x, bool):  # an integer bound, exactly (2**63 - 1)
+        return str(x)
     return "inf" if x == INF else ("-inf" if x == -INF else f"{x:g}")
+
+
+def did_you_mean(word: Any, options: Iterable[str], shown: str = "{!r}") -> str:
+    """"; did you mean 'x'?" for the option closest to ``word``, else "": the same word in
+    another case, or difflib's closest match (a looser cutoff for words of 3 letters or less,
+    where one wrong letter is already half of the word)."""
+    if not isinstance(word, str):
+        return ""
+    opts = list(options)
+    same = [o for o in opts if o.lower() == word.lower()]
+    cutoff = 0.5 if len(word) <= 3 else 0.6
+    close = same or difflib.get_close_matches(word, opts, n=1, cutoff=cutoff)
+    return f"; did you mean {shown.format(close[0])}?" if close else ""
 
 
 @dataclass(frozen=True)
@@ -74,7 +91,8 @@ class Choice:
 
     def check(self, key: str, v: Any) -> str:
         if not isinstance(v, str) or v not in self.options:
-            raise ScenarioError(f"{key}: must be {self.describe()} (got {v!r})")
+            hint = did_you_mean(v, self.options)
+            raise ScenarioError(f"{key}: must be {self.describe()} (got {v!r}{hint})")
         return v
 
 
@@ -125,7 +143,8 @@ class LawName:
 
     def check(self, key: str, v: Any) -> str:
         if not isinstance(v, str) or not (v in self.builtins or LAW_SPEC.match(v)):
-            raise ScenarioError(f"{key}: must be {self.describe()} (got {v!r:.80})")
+            hint = did_you_mean(v, self.builtins)
+            raise ScenarioError(f"{key}: must be {self.describe()} (got {v!r:.80}{hint})")
         return v
 
 
@@ -235,7 +254,10 @@ class Names:
         if isinstance(v, str):
             v = [v] if v else []
         if not isinstance(v, (list, tuple)) or any(x not in self.options for x in v):
-            raise ScenarioError(f"{key}: must be {self.describe()} (got {v!r:.80})")
+            bad = next((x for x in v if x not in self.options), None) if isinstance(
+                v, (list, tuple)) else None
+            hint = did_you_mean(bad, self.options)
+            raise ScenarioError(f"{key}: must be {self.describe()} (got {v!r:.80}{hint})")
         return tuple(dict.fromkeys(v))
 
 
