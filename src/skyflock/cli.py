@@ -61,11 +61,15 @@ def build_parser() -> argparse.ArgumentParser:
     m = sub.add_parser("monitor", help="show a live table of a running swarm")
     m.add_argument("--from", dest="launch_dir", type=Path, default=None,
                    help="a launch output folder (reads its launch.json for tag and domain)")
-    m.add_argument("--tag", default=None)
+    m.add_argument("--tag", default=None,
+                   help="the swarm's discovery tag (the agents' --tag; '' for none)")
     m.add_argument("--domain", type=int, default=0)
-    m.add_argument("--interface", default="lo")
+    m.add_argument("--interface", default="lo", help=INTERFACE_HELP)
     m.add_argument("--duration", type=float, default=float("inf"), help="stop after this many s")
     m.add_argument("--once", action="store_true", help="print one table once vehicles are seen")
+    m.add_argument("--wait", type=float, default=10.0,
+                   help="give up (exit status 1) when no vehicle is heard in this many s "
+                        "(default 10)")
     from .experiments.cli import add_parsers as add_experiment_parsers
 
     add_experiment_parsers(sub, _Parser)
@@ -119,9 +123,14 @@ def _run(args: argparse.Namespace) -> int:
     overrides = list(args.overrides)
     if args.interface:
         overrides.append(f"dds.interface={args.interface!r}")
+    from .comms.config import check_interface
+    from .comms.dds_errors import TransportError
+
     try:
         scenario = load(args.scenario, overrides)
-    except ScenarioError as exc:
+        if (scenario.transport == "dds" or args.interface) and not scenario.dds.config_file:
+            check_interface(scenario.dds.interface, "--interface / dds.interface")
+    except (ScenarioError, TransportError) as exc:
         return _fail(str(exc))
     out = args.out or Path("out") / scenario.name
     with warnings.catch_warnings():
@@ -138,8 +147,6 @@ def _run(args: argparse.Namespace) -> int:
         )
     total = scenario.duration * (1 + len(scenario.compare))
     bar, progress = _progress(total)
-    from .comms.dds_errors import TransportError
-
     try:
         res = run(scenario, progress=progress)
     except (SetupError, TransportError) as exc:
@@ -157,26 +164,41 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def _agent(args: argparse.Namespace) -> int:
+    import time
+
+    if args.start_at is not None and args.start_at <= time.time():  # before the imports below
+        ago = time.time() - args.start_at
+        return _fail(f"--start-at: must be a UNIX time in the future, a few seconds ahead for the "
+                     f"agents to prepare (got {args.start_at:.3f}, {ago:.1f} s ago)")
     from cyclonedds.core import DDSException
 
+    from .comms.config import check_interface
     from .comms.dds_errors import TransportError
-    from .distributed.agent import run_agent
+    from .distributed.agent import LATE_NOTABLE, run_agent
     from .scenarios import ScenarioError, load
 
     try:
         scenario = load(args.scenario, args.overrides)
+        if not scenario.dds.config_file:
+            check_interface(args.interface)
         peers = None if args.peers is None else tuple(p for p in args.peers.split(",") if p)
-        status = run_agent(scenario, args.id, args.tag, args.start_at, args.out, args.interface,
-                           peers, args.join, args.start_when_ready)
+        status, agent = run_agent(scenario, args.id, args.tag, args.start_at, args.out,
+                                  args.interface, peers, args.join, args.start_when_ready)
     except (ScenarioError, TransportError, ValueError, TimeoutError) as exc:
         return _fail(str(exc))
     except DDSException as exc:  # e.g. DDS Security refusing a certificate or a permission
         return _fail(f"vehicle {args.id}: dds: {exc}")
-    print(f"vehicle {args.id}: {status}")
+    print(f"vehicle {args.id}: {status}, {agent.late_line()}")
+    if agent.ticks and agent.late_ticks >= LATE_NOTABLE * agent.ticks:
+        print(f"vehicle {args.id}: warning: {agent.late_line()}: they began more than a period "
+              "after they were due", file=sys.stderr)
     return 0 if status == "completed" or status.startswith("stopped") else 1
 
 
 def _launch(args: argparse.Namespace) -> int:
+    from .comms.config import check_interface
+    from .comms.dds_errors import TransportError
+    from .distributed.agent import LATE_NOTABLE
     from .distributed.launch import launch
     from .outputs import write_outputs
     from .scenarios import ScenarioError, load
@@ -184,22 +206,36 @@ def _launch(args: argparse.Namespace) -> int:
 
     try:
         scenario = load(args.scenario, args.overrides)
+        if not scenario.dds.config_file:
+            check_interface(args.interface)
         # every agent can fly secured, before any starts
         check_swarm(scenario.dds, scenario.vehicles)
-    except (ScenarioError, SecurityError) as exc:
+    except (ScenarioError, SecurityError, TransportError) as exc:
         return _fail(str(exc))
     out = args.out or Path("out") / f"{scenario.name}-launch"
     res = launch(scenario, args.scenario, args.overrides, out, args.interface)
     metrics = write_outputs(res, out, plots=not args.no_plots)
     _print_summary(metrics, out)
+    late, ticks = res.comm.get("late_ticks", 0), res.comm.get("ticks", 0)
+    if ticks and late >= LATE_NOTABLE * ticks:
+        print(f"skyflock: warning: {late} of {ticks} agent ticks late ({100.0 * late / ticks:.1f}"
+              " %): they began more than a period after they were due", file=sys.stderr)
     return 0 if metrics["exit_status"] == "completed" else 1
 
 
 def _monitor(args: argparse.Namespace) -> int:
     import json
 
-    from .distributed.monitor import monitor
+    from .comms.config import check_interface
+    from .comms.dds_errors import TransportError
+    from .distributed.monitor import NoVehicles, monitor, swarm_name
+    from .scenarios import ScenarioError
+    from .scenarios.rules import RULES
 
+    try:
+        RULES["dds.domain_id"].check("--domain", args.domain)
+    except ScenarioError as exc:
+        return _fail(str(exc))
     tag, domain = args.tag, args.domain
     if args.launch_dir is not None:
         try:
@@ -207,8 +243,29 @@ def _monitor(args: argparse.Namespace) -> int:
         except (OSError, ValueError) as exc:
             return _fail(f"--from: cannot read {args.launch_dir / 'launch.json'} ({exc})")
         tag, domain = info["tag"], info["domain_id"]
-    monitor(domain, tag, args.interface, args.duration, once=args.once)
+    elif tag is None:  # every launch has a tag of its own: without one nothing would be heard
+        return _fail("monitor: needs --from OUT_DIR (a launch's output folder) or --tag T (the "
+                     "agents' --tag; '' for agents started without one)" + _launches_here())
+    try:
+        check_interface(args.interface)
+        print(f"monitor: waiting for {swarm_name(domain, tag)} (at most {args.wait:g} s, "
+              "--wait)", file=sys.stderr, flush=True)
+        monitor(domain, tag, args.interface, args.duration, once=args.once, wait=args.wait)
+    except TransportError as exc:
+        return _fail(str(exc))
+    except NoVehicles as exc:
+        print(f"skyflock: error: {exc}", file=sys.stderr)
+        return 1
     return 0
+
+
+def _launches_here() -> str:
+    """"; launches here: out/a, ..." (the newest three launch folders under ./out), or ""."""
+    try:
+        found = sorted(Path("out").glob("*/launch.json"), key=lambda p: -p.stat().st_mtime)
+    except OSError:
+        return ""
+    return f"; launches here: {', '.join(str(p.parent) for p in found[:3])}" if found else ""
 
 
 def _add_pki_parser(sub) -> None:

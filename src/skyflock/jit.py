@@ -14,14 +14,20 @@ removed.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import os
 import shutil
 import time
 import types
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
+
+try:
+    import fcntl
+except ImportError:  # pragma: no cover - not on Windows: processes then compile side by side
+    fcntl = None  # type: ignore[assignment]
 
 try:
     import numba
@@ -70,6 +76,31 @@ def _prune(current: Path) -> None:
 CACHE_DIR = cache_dir()
 if HAVE_NUMBA:
     _prune(CACHE_DIR)
+
+
+@contextlib.contextmanager
+def compiling_once() -> Iterator[None]:
+    """Processes started together compile the cache one at a time: the first compiles, the
+    others wait and load what it wrote, instead of each compiling the same functions at once
+    (three agents on two cores: each three times slower). Once one process has been through
+    (a ``warm`` file in the cache folder), the others load side by side without waiting."""
+    done = CACHE_DIR / "warm"
+    if fcntl is None or not HAVE_NUMBA or done.exists():
+        yield
+        return
+    try:
+        CACHE_DIR.mkdir(parents=True, exist_ok=True)
+        lock = open(CACHE_DIR / "compile.lock", "a")  # noqa: SIM115 (closed below)
+    except OSError:  # a read-only cache: Numba compiles in memory, each process for itself
+        yield
+        return
+    with lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        try:
+            yield
+            done.touch()
+        finally:
+            fcntl.flock(lock, fcntl.LOCK_UN)
 
 
 def njit(*args: Any, **kwargs: Any) -> Any:

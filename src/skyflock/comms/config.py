@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import os
 import secrets
+import socket
 from xml.sax.saxutils import escape
 
 
@@ -46,6 +47,25 @@ def cyclone_xml(
         f"{'<Peers>' + peer_xml + '</Peers>' if peer_xml else ''}{tag_xml}</Discovery>"
         f"{internal}{security}</Domain></CycloneDDS>"
     )
+
+
+def interfaces() -> list[str]:
+    """The names of the network interfaces here (in this network namespace), sorted."""
+    try:
+        return sorted(name for _, name in socket.if_nameindex())
+    except OSError:
+        return []
+
+
+def check_interface(name: str, option: str = "--interface") -> None:
+    """Raise TransportError (one line naming ``option``) unless ``name`` is an interface here:
+    before Cyclone sees it, which would print its own log line and a "Non specific error"."""
+    names = interfaces()
+    if names and name not in names:
+        from .dds_errors import TransportError
+
+        raise TransportError(f"{option}: must be a network interface of this machine: "
+                             f"{', '.join(names)} (got {name!r})")
 
 
 def new_tag() -> str:

@@ -19,6 +19,9 @@ loss, retransmission) need one process per vehicle: ``skyflock launch``.
 from __future__ import annotations
 
 import math
+import os
+import sys
+import tempfile
 import time
 from collections import Counter
 from dataclasses import dataclass, field
@@ -40,6 +43,33 @@ from .dds_errors import TransportError
 from .messages import FORMATION_CONFIG_TOPIC, VEHICLE_STATE_TOPIC, FormationConfig, VehicleState
 from .qos import CONFIG_QOS, QosProfile
 from .validate import SampleValidator, ValidationLimits
+
+
+def open_domain(domain_id: int, xml: str) -> Domain:
+    """``Domain(domain_id, xml)``, with what Cyclone writes to stderr meanwhile held back: on
+    success it is passed on; on failure it becomes part of the one-line TransportError instead
+    of a raw log line above a "Non specific error"."""
+    sys.stderr.flush()
+    saved = os.dup(2)
+    with tempfile.TemporaryFile() as held:
+        os.dup2(held.fileno(), 2)
+        try:
+            dom = Domain(domain_id, xml)
+            failure = None
+        except DDSException as exc:
+            failure = exc
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+        held.seek(0)
+        text = held.read().decode(errors="replace")
+    if failure is None:
+        if text:
+            sys.stderr.write(text)
+        return dom
+    # Cyclone's lines start with a time stamp and the thread: keep what follows "python: "
+    said = "; ".join(line.split(": ", 1)[-1].strip() for line in text.splitlines() if line)
+    raise TransportError(f"dds: cannot create domain {domain_id}: {said or failure}")
 
 
 def close(*entities) -> None:
@@ -117,10 +147,7 @@ class DdsTransport:
         xml = settings.xml or cyclone_xml(self.tag, settings.interface,
                                           max_participants=max(120, vehicles + 20),
                                           security=settings.security)
-        try:
-            self.domain = Domain(settings.domain_id, xml)
-        except Exception as exc:  # the C layer reports a bad config as a generic error
-            raise TransportError(f"dds: cannot create domain {settings.domain_id}: {exc}") from None
+        self.domain = open_domain(settings.domain_id, xml)
         self.parts: list = []
         try:
             self._create(config)

@@ -18,6 +18,7 @@ import dataclasses
 import gc
 import json
 import math
+import os
 import signal
 import sys
 import time
@@ -58,6 +59,7 @@ from .recorder import Recorder, TickProfile
 
 CHECKPOINT = 5.0  # [s] wall time between record flushes
 CONFIG_WAIT = 10.0  # [s] a follower waits this long for the leader's FormationConfig
+LATE_NOTABLE = 0.01  # an agent says so at the end when this fraction of its ticks was late
 
 
 class Agent:
@@ -68,6 +70,7 @@ class Agent:
                  join: bool = False, wait_start: bool = False) -> None:
         if not 0 <= vid <= s.followers:
             raise ValueError(f"--id: must be an integer in [0, {s.followers}] (got {vid})")
+        self.created = time.time()
         self.s, self.vid, self.out = s, vid, out
         self.is_leader = vid == 0
         self.start_at = start_at
@@ -87,7 +90,9 @@ class Agent:
         self.inner = InnerLoop(s, self.state)
         from .launch import warm_kernels
 
+        c0 = time.perf_counter()
         warm_kernels(s)  # compile / load every kernel of the tick now, not at the first tick
+        self.compile_time = time.perf_counter() - c0
         self.guard = FollowerGuard(outer_params(self.s), 1)
         self.mode = Mode.TRACK if self.is_leader else Mode.FORMATION
         lim = ValidationLimits(s.dds.position_bound, s.dds.speed_bound, s.dds.future_tolerance)
@@ -107,6 +112,9 @@ class Agent:
         self.seq = 0
         self.sent = 0
         self.late_ticks = 0
+        self.ticks = 0  # flown
+        self.ready_after_start = math.nan  # [s] ready this long after the start (< 0: before)
+        self.prepare_time = math.nan  # [s] from the process's start to ready
         self.write_timeouts = 0
         self.pe_max = self.sigma_max = self.sigma_rate_max = 0.0
         self.stop = False
@@ -150,6 +158,10 @@ class Agent:
             self.start_at = start
             if self.leader_link is not None:
                 self.leader_link.stronger_heard = self.start_at
+        elif math.isnan(self.start_at):  # no --start-at: one second from now, for discovery
+            self.start_at = time.time() + 1.0
+            if self.leader_link is not None:
+                self.leader_link.stronger_heard = self.start_at
         if not self.is_leader:
             self.config = self.ep.wait_config(max(CONFIG_WAIT, self.start_at - time.time()))
             if self.config is not None:  # the leader's word on the formation wins
@@ -180,6 +192,7 @@ class Agent:
         self.user_formation = user_formation_law(s)[1]
         self.leader_cmd = loops_for(s).leader_command
         self.user_position = user_position_law(s)[1]
+        self._ready(origin + k0 * tick, tick, n_ticks - k0)
         self._sleep_until(origin + k0 * tick)
         status = "completed"
         # checkpoints spread over the swarm too (each rewrites the records so far)
@@ -193,6 +206,7 @@ class Agent:
                 break
             due = origin + k * tick
             now = time.time()
+            self.ticks += 1
             if now > due + tick:
                 self.late_ticks += 1
             t = k * tick
@@ -235,6 +249,26 @@ class Agent:
         self._flush(status)
         self.ep.close()
         return status
+
+    def _ready(self, first: float, tick: float, ticks: int) -> None:
+        """Note how long preparing took and, when the first tick is already due, say so now:
+        the missed ticks (of ``ticks``) are flown at once, late, until the vehicle catches up."""
+        now = time.time()
+        self.ready_after_start = now - first
+        self.prepare_time = _process_age(now - self.created)
+        if self.ready_after_start <= 0.0:
+            return
+        missed = min(ticks, math.ceil(self.ready_after_start / tick))
+        print(f"vehicle {self.vid}: warning: ready {self.ready_after_start:.2f} s after the "
+              f"start (preparing took {self.prepare_time:.1f} s, compiling "
+              f"{self.compile_time:.1f} s of it): its first {missed} ticks fly late to catch "
+              f"up; start at least {math.ceil(self.prepare_time + 2.0)} s ahead",
+              file=sys.stderr, flush=True)
+
+    def late_line(self) -> str:
+        """'N of M ticks late (F %)': ticks that began more than a period after they were due."""
+        frac = self.late_ticks / self.ticks if self.ticks else 0.0
+        return f"{self.late_ticks} of {self.ticks} ticks late ({100.0 * frac:.1f} %)"
 
     def _await_start(self) -> float | None:
         """The common start the launcher writes once every agent is ready."""
@@ -373,7 +407,11 @@ class Agent:
         ll = self.leader_link
         stats = {
             "vehicle": self.vid, "status": status, "sent": self.sent,
-            "late_ticks": self.late_ticks, "cpu_time": getattr(self, "cpu", None),
+            "late_ticks": self.late_ticks, "ticks": self.ticks,
+            "late_fraction": self.late_ticks / self.ticks if self.ticks else 0.0,
+            "ready_after_start": _finite(self.ready_after_start),
+            "prepare_time": _finite(self.prepare_time), "compile_time": self.compile_time,
+            "cpu_time": getattr(self, "cpu", None),
             "main_thread_cpu_time": self.main_cpu, "tick_profile": self.profile.summary(),
             "dds_deadline_missed": self.dds_deadline_missed,
             "write_timeouts": self.write_timeouts, "prediction_error_max": self.pe_max,
@@ -386,6 +424,20 @@ class Agent:
         }
         links = {f"{i}->{self.vid}": copy.deepcopy(ls) for i, ls in ll.links.items()} if ll else {}
         self.recorder.write(stats, self.links, self.sources, links, wait)
+
+
+def _finite(x: float) -> float | None:
+    return x if math.isfinite(x) else None
+
+
+def _process_age(fallback: float) -> float:
+    """Seconds since this process started (Linux: /proc), else ``fallback``."""
+    try:
+        stat = Path("/proc/self/stat").read_text()
+        started = int(stat.rsplit(")", 1)[1].split()[19]) / os.sysconf("SC_CLK_TCK")
+        return time.clock_gettime(time.CLOCK_BOOTTIME) - started
+    except (OSError, ValueError, IndexError, AttributeError):
+        return fallback
 
 
 def _instance_state(smp) -> str:
@@ -402,16 +454,16 @@ def _instance_state(smp) -> str:
 # long: the options of `skyflock agent`, passed through
 def run_agent(s: Scenario, vid: int, tag: str | None, start_at: float | None, out: Path,
               interface: str = "lo", peers: tuple[str, ...] | None = None,
-              join: bool = False, wait_start: bool = False) -> str:
-    """Fly vehicle ``vid`` until the scenario's duration or SIGTERM/SIGINT.
+              join: bool = False, wait_start: bool = False) -> tuple[str, Agent]:
+    """Fly vehicle ``vid`` until the scenario's duration or SIGTERM/SIGINT; returns the
+    status and the agent (``late_line()``, ``late_ticks``, ``ticks``).
 
     ``peers``: unicast discovery addresses (one participant per host there).
     ``join``: a restart after the common start: start from the scenario's initial
     state at the current tick, recording into ``vehicle-K-fromT``.
     ``wait_start``: say ready in ``out``, then start when the launcher writes the start.
+    Without ``start_at`` nor ``wait_start`` the vehicle starts a second after it is ready.
     """
-    if start_at is None and not wait_start:
-        start_at = time.time() + 1.0
     agent = Agent(s, vid, tag, start_at if start_at is not None else math.nan, out,
                   interface, peers, join, wait_start)
 
@@ -420,4 +472,4 @@ def run_agent(s: Scenario, vid: int, tag: str | None, start_at: float | None, ou
 
     signal.signal(signal.SIGTERM, _stop)
     signal.signal(signal.SIGINT, _stop)
-    return agent.run()
+    return agent.run(), agent

@@ -9,14 +9,14 @@ import time
 from dataclasses import dataclass
 
 from cyclonedds.core import Listener, Policy, Qos
-from cyclonedds.domain import Domain, DomainParticipant
+from cyclonedds.domain import DomainParticipant
 from cyclonedds.pub import DataWriter
 from cyclonedds.sub import DataReader
 from cyclonedds.topic import Topic
 
 from ..comms.compat import info_of
 from ..comms.config import WRITER_CACHE, cyclone_xml, loss_internal
-from ..comms.dds import close
+from ..comms.dds import close, open_domain
 from ..comms.messages import (
     FORMATION_CONFIG_TOPIC,
     LEADER_STATE_TOPIC,
@@ -89,7 +89,7 @@ class VehicleEndpoint:
                  leader: bool = False, max_participants: int = 120, xmit_loss: float = 0.0,
                  peers: tuple[str, ...] | None = None, leader_topic: LeaderTopic | None = None,
                  security: str = "") -> None:
-        self.domain = Domain(domain_id, xml or cyclone_xml(
+        self.domain = open_domain(domain_id, xml or cyclone_xml(
             tag, interface, peers=peers, max_participants=max_participants,
             extra_internal=WRITER_CACHE + loss_internal(xmit_loss), security=security))
         self.participant = DomainParticipant(domain_id)

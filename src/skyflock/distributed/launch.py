@@ -75,6 +75,14 @@ def warm_kernels(s: Scenario) -> None:
     cache: otherwise each compiles them at once (about 7 s alone, far longer side by side).
     An agent calls it too, before its first tick, to load them from the cache: every call
     below has the argument types of the agent's own call."""
+    from ..jit import compiling_once
+
+    with compiling_once():
+        _warm(s)
+
+
+def _warm(s: Scenario) -> None:
+    """The calls of :func:`warm_kernels`."""
     from ..comms.codec import VEHICLE_DTYPE, encode_vehicle_state
     from ..comms.contracts import SwarmView
     from ..comms.links import LinkTable
@@ -287,7 +295,7 @@ def _merge_stats(s: Scenario, stats: dict) -> dict:
     rejected: dict[str, int] = {}  # reason -> samples, over every agent
     events: dict[str, int] = {}  # DDS status event -> count, over every agent
     ages = AgeHistogram()
-    sent = received = lost = late = timeouts = 0
+    sent = received = lost = late = ticks = timeouts = 0
     cpu: dict[str, float | None] = {}
     main_cpu: dict[str, float | None] = {}
     profile: dict[str, dict] = {}
@@ -296,6 +304,7 @@ def _merge_stats(s: Scenario, stats: dict) -> dict:
     for vid, st in stats.items():
         sent += st["sent"]
         late += st["late_ticks"]
+        ticks += st.get("ticks", 0)
         timeouts += st.get("write_timeouts", 0)
         cpu[str(vid)] = st["cpu_time"]
         main_cpu[str(vid)] = st.get("main_thread_cpu_time")
@@ -320,7 +329,8 @@ def _merge_stats(s: Scenario, stats: dict) -> dict:
         "sample_age_p50": ages.percentile(50), "sample_age_p99": ages.percentile(99),
         "deadline_misses": sum(ls.get("deadline_misses", 0) for ls in links.values()),
         "dds_deadline_missed": dds_missed,
-        "rejected": rejected, "dds_events": events, "late_ticks": late,
+        "rejected": rejected, "dds_events": events, "late_ticks": late, "ticks": ticks,
+        "late_tick_fraction": late / ticks if ticks else None,
         "write_timeouts": timeouts, "cpu_time": cpu, "main_thread_cpu_time": main_cpu,
         "tick_profile": profile, "failsafe_time": fs, "links": links,
     }

@@ -13,13 +13,13 @@ import time
 
 import numpy as np
 from cyclonedds.core import Policy, Qos
-from cyclonedds.domain import Domain, DomainParticipant
+from cyclonedds.domain import DomainParticipant
 from cyclonedds.sub import DataReader
 from cyclonedds.topic import Topic
 
 from ..comms.compat import info_of
 from ..comms.config import cyclone_xml
-from ..comms.dds import close
+from ..comms.dds import close, open_domain
 from ..comms.messages import (
     FORMATION_CONFIG_TOPIC,
     VEHICLE_STATE_TOPIC,
@@ -50,10 +50,23 @@ def table(latest: dict[int, VehicleState], radius: float | None, now: float, pla
     return "\n".join(rows)
 
 
+def swarm_name(domain_id: int, tag: str | None) -> str:
+    """How the swarm a monitor listens for is named in its messages."""
+    who = f"vehicles of tag {tag!r}" if tag else "vehicles without a discovery tag"
+    return f"{who} on domain {domain_id}"
+
+
+class NoVehicles(TimeoutError):
+    """No vehicle was heard in the time given; the message is one line."""
+
+
+# long: the options of `skyflock monitor` (where to listen, how long, how often, where to print)
 def monitor(domain_id: int, tag: str | None, interface: str = "lo", duration: float = math.inf,
-            period: float = 0.5, once: bool = False, out=sys.stdout) -> dict[int, VehicleState]:
-    """Print the table every ``period`` s; returns the last state seen of each vehicle."""
-    dom = Domain(domain_id, cyclone_xml(tag, interface))
+            period: float = 0.5, once: bool = False, out=sys.stdout,
+            wait: float = math.inf) -> dict[int, VehicleState]:
+    """Print the table every ``period`` s once vehicles are heard; returns the last state seen
+    of each vehicle. Raises :class:`NoVehicles` when none is heard within ``wait`` s."""
+    dom = open_domain(domain_id, cyclone_xml(tag, interface))
     dp = DomainParticipant(domain_id)
     q = Qos(Policy.Reliability.BestEffort, Policy.History.KeepLast(1), Policy.Durability.Volatile)
     reader = DataReader(dp, Topic(dp, VEHICLE_STATE_TOPIC, VehicleState, qos=q), qos=q)
@@ -62,23 +75,26 @@ def monitor(domain_id: int, tag: str | None, interface: str = "lo", duration: fl
     latest: dict[int, VehicleState] = {}
     cfg: FormationConfig | None = None
     tty = hasattr(out, "isatty") and out.isatty()
-    end = time.monotonic() + duration
+    t0 = time.monotonic()
     try:
-        while time.monotonic() < end:
+        while time.monotonic() < t0 + duration:
             for c in creader.take(N=8):
                 if info_of(c).valid_data:
                     cfg = c
             for s in reader.take(N=4096):
                 if info_of(s).valid_data and all(np.isfinite(s.position)):
                     latest[s.vehicle_id] = s
+            if not latest:  # nothing to show yet: no empty table, and not forever
+                if time.monotonic() - t0 > wait:
+                    raise NoVehicles(f"monitor: heard no {swarm_name(domain_id, tag)} in "
+                                     f"{wait:g} s (--wait)")
+                time.sleep(min(period, 0.05))
+                continue
             text = table(latest, cfg.radius if cfg else None, time.time(),
                          cfg.plane if cfg else "horizontal")
-            if tty:
-                out.write("\x1b[H\x1b[2J" + text + "\n")
-            else:
-                out.write(text + "\n\n")
+            out.write("\x1b[H\x1b[2J" + text + "\n" if tty else text + "\n\n")
             out.flush()
-            if once and latest:
+            if once:
                 break
             time.sleep(period)
     except KeyboardInterrupt:

@@ -56,7 +56,9 @@ class LeaderParams:
 @dataclass(frozen=True)
 class InitialParams:
     layout: str = "ring"  # ring | random
-    radius: float = 6.0  # distance of the followers from the leader at t = 0 [m]
+    # distance of the followers from the leader at t = 0 [m]; unset in a scenario: 6, or the
+    # smallest start that fits the swarm 1.2 L apart (scenarios.loader.fit_start)
+    radius: float = 6.0
     jitter: float = 0.3  # random offset of each start point (seeded) [m]
 
 
