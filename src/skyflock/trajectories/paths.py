@@ -9,13 +9,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.interpolate import CubicSpline
 
 from ..plugins import PluginError, check_members, load_object, make_params, one_line
+
+if TYPE_CHECKING:  # imported where a spline is made: 0.45 s of every process's start otherwise
+    from scipy.interpolate import CubicSpline
 
 Array = NDArray[np.float64]
 Sample = tuple[Array, Array, Array]
@@ -164,6 +166,8 @@ class Waypoints:
     _spline: CubicSpline = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
+        from scipy.interpolate import CubicSpline
+
         arr = np.asarray(self.points, dtype=float)
         spline = CubicSpline(arr[:, 0], arr[:, 1:], axis=0, bc_type="clamped")
         object.__setattr__(self, "_spline", spline)
