@@ -86,9 +86,10 @@ class Watcher:
         close(self.dp, self.dom)
 
 
-def _agent(vid: int, tag: str, start_at: float, out: Path, over: list[str]) -> subprocess.Popen:
+def _agent(vid: int, tag: str, start_at: float, out: Path, over: list[str],
+           join: bool = False) -> subprocess.Popen:
     cmd = [*CMD, "agent", "paper-fig6", "--id", str(vid), "--tag", tag, "--start-at",
-           f"{start_at:.6f}", "--out", str(out)]
+           f"{start_at:.6f}", "--out", str(out), *(["--join"] if join else [])]
     for o in over:
         cmd += ["--set", o]
     return subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
@@ -118,7 +119,7 @@ def test_leader_sigkill_failsafe_and_return(tmp_path: Path) -> None:
         late = [m for t, v, m in w.log
                 if v > 0 and t > t_kill + 2 * timeout and m == Mode.FORMATION]
         assert not late
-        procs[0] = _agent(0, tag, start_at, tmp_path, over)  # a leader returns
+        procs[0] = _agent(0, tag, start_at, tmp_path, over, join=True)  # a leader returns
         t_back = time.time()
         w.poll(15.0)
         t_resume = w.first_time_all({1, 2, 3}, Mode.FORMATION, t_back)

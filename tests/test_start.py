@@ -31,14 +31,16 @@ def agent(vid: int, start_at: float, out: Path, tag: str, *sets: str) -> subproc
 
 
 def test_start_in_the_past_is_refused(tmp_path: Path) -> None:
-    """--start-at already past: one line, exit 2, before anything is prepared or written."""
+    """--start-at already past (without --join): one line, exit 2, before anything is prepared
+    or written."""
     t = time.time() - 5.0
     p = subprocess.run([*CMD, "agent", "paper-fig6", "--id", "0", "--start-at", f"{t:.3f}",
                         "--out", str(tmp_path / "o")], capture_output=True, text=True, timeout=60)
     assert p.returncode == 2 and p.stdout == ""
     assert re.fullmatch(
         rf"skyflock: error: --start-at: must be a UNIX time in the future, a few seconds ahead "
-        rf"for the agents to prepare \(got {t:.3f}, \d+\.\d s ago\)\n", p.stderr), p.stderr
+        rf"for the agents to prepare, or past with --join \(a restart into the running swarm\) "
+        rf"\(got {t:.3f}, \d+\.\d s ago\)\n", p.stderr), p.stderr
     assert not (tmp_path / "o").exists()
 
 

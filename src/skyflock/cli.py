@@ -166,10 +166,11 @@ def _run(args: argparse.Namespace) -> int:
 def _agent(args: argparse.Namespace) -> int:
     import time
 
-    if args.start_at is not None and args.start_at <= time.time():  # before the imports below
-        ago = time.time() - args.start_at
+    if args.start_at is not None and args.start_at <= time.time() and not args.join:
+        ago = time.time() - args.start_at  # said before the imports below, which take seconds
         return _fail(f"--start-at: must be a UNIX time in the future, a few seconds ahead for the "
-                     f"agents to prepare (got {args.start_at:.3f}, {ago:.1f} s ago)")
+                     f"agents to prepare, or past with --join (a restart into the running swarm) "
+                     f"(got {args.start_at:.3f}, {ago:.1f} s ago)")
     from cyclonedds.core import DDSException
 
     from .comms.config import check_interface
