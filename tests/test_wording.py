@@ -184,12 +184,15 @@ def _file_without_start(tmp_path: Path) -> Path:
         (["followers=6", "formation.law='wedge'", "formation.radius=12",
           "formation.wedge_angle_deg=10"],
          math.ceil(3.0 / (2.0 * math.sin(math.radians(10.0))) * 10.0) / 10.0),
+        (["followers=200", "formation.radius=70", "initial.layout='random'"],
+         math.ceil(2.4 * (1.0 + 0.5 * math.sqrt(200 / 0.4)) * 10.0) / 10.0),
         (["followers=3"], 6.0),  # the default fits: kept
     ],
 )
 def test_start_radius_fits_when_unset(tmp_path: Path, sets: list[str], radius: float) -> None:
     """Without initial.radius (in the file or --set) the start fits the swarm (ring, 3-D,
-    wedge), and metrics.json's scenario records the radius used, so the run repeats."""
+    wedge, random disc), and metrics.json's scenario records the radius used, so the run
+    repeats."""
     f, out = _file_without_start(tmp_path), tmp_path / "o"
     args = [a for s in [*sets, "duration=0.05"] for a in ("--set", s)]
     p = cli("run", str(f), "--out", str(out), "--no-plots", *args)

@@ -243,6 +243,10 @@ def fit_start(s: Scenario) -> Scenario:
     if need <= s.initial.radius:
         return s
     radius = math.ceil(need * 10.0) / 10.0
+    try:  # beyond what initial.radius accepts, the stored scenario could not be loaded again
+        RULES["initial.radius"].check("initial.radius", radius)
+    except ScenarioError:
+        return s  # the start check then says what it would need
     return dataclasses.replace(s, initial=dataclasses.replace(s.initial, radius=radius))
 
 
