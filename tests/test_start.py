@@ -69,10 +69,11 @@ def test_start_too_near_is_said_before_flying(tmp_path: Path) -> None:
 
 
 def test_three_agents_by_hand_fly_on_time(tmp_path: Path) -> None:
-    """Three agents started by hand, the start 8 s ahead (kernels compiled): none says it was
-    ready late, and each reports a late fraction under 2 % (its records agree)."""
+    """Three agents started by hand, the start 12 s ahead (kernels compiled): none says it was
+    ready late, and each reports a late fraction under 2 % (its records agree). They need
+    about 4 s on an idle 2-core machine; the rest is for a machine shared with other jobs."""
     warm_kernels(load("paper-fig6", ["followers=2"]))  # a fresh cache would be compiled first
-    tag, start = new_tag(), time.time() + 8.0
+    tag, start = new_tag(), time.time() + 12.0
     procs = [agent(v, start, tmp_path, tag, "duration=5") for v in range(3)]
     results = [p.communicate(timeout=180) for p in procs]
     for vid, (p, (out, err)) in enumerate(zip(procs, results, strict=True)):
