@@ -2,7 +2,9 @@
 
 Columns: id, role, mode, position, radius error (distance to the leader minus
 the FormationConfig radius), and sample age (now - stamp). The monitor only
-reads (best effort, keep last 1 per vehicle), so it never slows the swarm.
+reads (best effort, keep last 1 per vehicle), so it never slows the swarm. It
+prints nothing until it hears a vehicle, and gives up (:class:`NoVehicles`) when it
+hears none in ``wait`` seconds.
 """
 
 from __future__ import annotations
