@@ -16,7 +16,7 @@ from pathlib import Path
 
 from .common import Row, Skipped, check, machine, table
 
-SECTIONS = ("sim", "regression", "rotorpy", "dds", "launch")
+SECTIONS = ("sim", "regression", "outputs", "rotorpy", "dds", "launch")
 
 
 def _clean(v):
@@ -61,6 +61,12 @@ def run(quick: bool, out: Path, only: tuple[str, ...] = SECTIONS,
         rows += r
         skipped += s
         raw["regression"] = x
+    if "outputs" in only:
+        from .outputbench import output_rows
+
+        r, x = output_rows(quick)
+        rows += r
+        raw["outputs"] = x
     if "rotorpy" in only:
         from . import rotorpy_bench
 

@@ -30,9 +30,10 @@ def swarm(followers: int, duration: float) -> list[str]:
     """Overrides: paper-fig3 with ``followers`` on a ring sized for them (spacing 2 m)."""
     r = max(3.0, 1.001 * min_ring_radius(followers, 2.0))
     start = max(7.0, (2.4 + 0.6) / (2.0 * math.sin(math.pi / max(followers, 2))) * 1.05)
+    periods = duration * SCALING_RECORD_RATE  # a run is a whole number of record periods
+    rate = SCALING_RECORD_RATE if abs(periods - round(periods)) < 1e-9 else 1.0 / duration
     return [f"followers={followers}", f"formation.radius={r:.6f}", f"initial.radius={start:.6f}",
-            "initial.jitter=0.3", f"duration={duration}",
-            f"output.record_rate={SCALING_RECORD_RATE}"]
+            "initial.jitter=0.3", f"duration={duration}", f"output.record_rate={rate:g}"]
 
 
 def _timed(over: list[str], fast: bool, repeats: int) -> tuple[float, float, int]:

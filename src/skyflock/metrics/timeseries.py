@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from ..sim.result import Result
+from .csv_writer import F4, G9, INT, write_table
 
 COLUMNS = (
     "t,vehicle,role,mode,x,y,z,vx,vy,vz,roll,pitch,yaw,p,q,r,"
@@ -52,6 +53,9 @@ def records(res: Result) -> np.ndarray:
     return out.view(np.recarray)
 
 
+KINDS = np.array([F4, INT, INT, INT] + [G9] * 18, dtype=np.int64)  # t, ids, the rest
+
+
 def write_csv(res: Result, path: Path) -> None:
-    fmt = ["%.4f", "%d", "%d", "%d"] + ["%.9g"] * 18
-    np.savetxt(path, _table(res), delimiter=",", header=COLUMNS, comments="", fmt=fmt)
+    """``timeseries.csv``: t as %.4f, vehicle, role and mode as %d, the rest as %.9g."""
+    write_table(path, COLUMNS, _table(res), KINDS)
