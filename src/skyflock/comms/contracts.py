@@ -40,6 +40,9 @@ class SwarmView:
     leader_fresh: NDArray[np.bool_]  # (F,) a sample arrived in time
     # (F, 3) follower positions as all know them, or (F, F, 3) per receiver (NaN = unknown)
     peer_position: Array
+    # velocities [m/s] in the same layout as peer_position (the separation filter reads them);
+    # None: not given (taken as unknown)
+    peer_velocity: Array | None = None
 
 
 class Transport(Protocol):

@@ -257,6 +257,7 @@ class DdsTransport:
             leader_position=lead[:, 0:3], leader_velocity=lead[:, 3:6],
             leader_acceleration=lead[:, 6:9], leader_age=age,
             leader_fresh=np.isfinite(age) & (age <= 0.0), peer_position=peers,
+            peer_velocity=self.known[1:, 1:, 3:6],
         )
 
     def statistics(self) -> dict:

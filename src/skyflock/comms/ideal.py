@@ -33,6 +33,7 @@ class IdealTransport:
             leader_age=np.full(f, t - stamp),
             leader_fresh=np.full(f, t == stamp),
             peer_position=snapshot.position[1:],
+            peer_velocity=snapshot.velocity[1:],
         )
 
     def close(self) -> None:

@@ -43,6 +43,7 @@ from ..security import vehicle_security
 from ..sim.inner_loop import InnerLoop
 from ..sim.outer_loop import (
     FollowerGuard,
+    SafetyBuffers,
     follower_acceleration_of,
     leader_acceleration_of,
     outer_params,
@@ -176,6 +177,7 @@ class Agent:
         self.recorder = Recorder(s, self.inner, (n_ticks - k0) // rec_every + 1, self.out,
                                  self.record_name)
         self.prm = outer_params(s)
+        self.safety = SafetyBuffers(1)  # the separation filter's scratch and counters
         self.commands = loops_for(s).follower_commands
         self.user_formation = user_formation_law(s)[1]
         self.leader_cmd = loops_for(s).leader_command
@@ -324,7 +326,7 @@ class Agent:
             leader_position=leader[None, 0:3], leader_velocity=leader[None, 3:6],
             leader_acceleration=leader[None, 6:9], leader_age=np.array([age]),
             leader_fresh=np.array([age < 1.0 / self.s.control.outer_rate]),
-            peer_position=peers[None],
+            peer_position=peers[None], peer_velocity=self.known[None, 1:, 3:6],
         )
 
     def _take_role(self, t: float, lead: bool) -> None:
@@ -365,7 +367,7 @@ class Agent:
             self.mode = Mode(int(self.guard.update(self.state[:, POS], view.leader_age)[0]))
             self.a_des = follower_acceleration_of(self.prm, self.state, view, self.guard,
                                                   self.vid, self.commands,
-                                                  self.user_formation)
+                                                  self.user_formation, self.safety)
         self.inner.set_acceleration(self.state, self.a_des)
 
     def _flush(self, status: str, wait: bool = True) -> None:
@@ -380,6 +382,8 @@ class Agent:
             "sigma_max": self.sigma_max, "sigma_rate_max": self.sigma_rate_max,
             "rejected": dict(self.validator.rejected), "dds_events": dict(self.events),
             "failsafe_time": self.guard.failsafe_time,
+            "safety_residual_max": float(self.safety.stats[0]) if hasattr(self, "safety") else 0.0,
+            "safety_conflicts": int(self.safety.stats[1]) if hasattr(self, "safety") else 0,
             "formation_config_received": self.config is not None or self.is_leader,
             "takeovers": list(ll.takeovers) if ll else [],
             "handbacks": list(ll.handbacks) if ll else [],

@@ -88,6 +88,8 @@ def summarize(res: Result) -> dict[str, Any]:
         out.update(_l1_metrics(res, res.analysis))
     if res.comm:
         out["comms"] = res.comm
+    if res.safety:
+        out["safety"] = res.safety
     if res.comparisons:
         out["comparison"] = _comparisons(res, track_rms)
     out["scenario"] = s.to_dict()

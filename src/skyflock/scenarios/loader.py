@@ -200,6 +200,7 @@ def check_consistency(s: Scenario) -> None:
     _check_user_laws(s)
     _check_shape(s)
     _check_start(s)
+    _check_safety(s.formation)
     bad = [b for b in s.failover.backups if b > s.followers]
     if bad:
         raise ScenarioError(
@@ -308,6 +309,14 @@ def _check_start(s: Scenario) -> None:
                 f"{i.jitter:g} m need radius >= {need_r:.4g} m to start 1.2 L apart "
                 f"(got {i.radius:g})"
             )
+
+
+def _check_safety(f: FormationParams) -> None:
+    """The filter's range reaches beyond the distance it protects."""
+    d = f.safety_fraction * f.spacing
+    if f.safety_range <= d:
+        raise ScenarioError(f"formation.safety_range: must be > the protected distance "
+                            f"safety_fraction x spacing = {d:.4g} m (got {f.safety_range:g})")
 
 
 def _sphere_capacity(radius: float, spacing: float) -> int:

@@ -308,6 +308,12 @@ RULES: dict[str, Any] = {
     "formation.law": LawName(("ring", "wedge")),
     "formation_params": FreeTable(),
     "formation.wedge_angle_deg": Num(5.0, 85.0),
+    "formation.safety": Choice(("none", "cbf")),
+    "formation.safety_fraction": Num(0.0, 10.0, lo_open=True),
+    "formation.safety_range": Num(0.0, 1e5, lo_open=True),
+    "formation.safety_alpha1": Num(0.0, 1e3, lo_open=True),
+    "formation.safety_alpha2": Num(0.0, 1e3, lo_open=True),
+    "formation.safety_accel": Num(0.0, 1e3, lo_open=True),
     # [leader]
     "leader.trajectory": LawName(("hover", "line", "circle", "semicircle", "waypoints")),
     "trajectory_params": FreeTable(),

@@ -39,8 +39,8 @@ from ..dynamics import EULER, POS, RATES, VEL
 from ..scenarios.model import Scenario
 from ..trajectories import Trajectory
 from .inner_loop import F_BAD_TORQUE, InnerBuffers, inner_buffers, inner_params
-from .neighbours import Grid, repulsion_per_receiver
-from .outer_loop import outer_params
+from .neighbours import Grid, near_per_receiver, repulsion_per_receiver
+from .outer_loop import SafetyBuffers, outer_params, peer_states
 from .plugins import loops_for, user_laws
 from .result import Result, close_transport, comm_summary
 from .setup import build_trajectory, initial_state, step_counts
@@ -76,10 +76,13 @@ def _outer_buffers(s: Scenario) -> OuterBuffers:
     f3 = np.zeros((nf, 3))
     totals = np.zeros(6)
     totals[T_MIN_SEP] = totals[T_LAST_SEP] = math.inf
+    sb = SafetyBuffers(nf)
     return OuterBuffers(
         a_des=np.zeros((n, 3)), modes=modes, yaw=np.full(n, math.radians(s.leader.yaw_deg)),
         lost=np.zeros(nf, dtype=bool), hold=f3.copy(), leader=np.zeros(10), lp=f3.copy(),
         lv=f3.copy(), la=f3.copy(), age=np.zeros(nf), rep=f3.copy(), fpos=f3.copy(),
+        fstate=np.zeros((nf, 6)), near=sb.near, near_count=sb.count, rows=sb.rows,
+        safety=sb.stats,
         cells=grid.cells, heads=grid.heads, nxt=grid.nxt,
         step=np.zeros(3, dtype=np.int64), totals=totals,
     )
@@ -137,6 +140,10 @@ def _external_view(ib: InnerBuffers, ob: OuterBuffers, transport: Transport, t: 
     fg = p.outer.formation
     repulsion_per_receiver(ob.fpos, np.ascontiguousarray(peers), fg.spacing,
                            fg.repulsion_gain, fg.kdim, ob.rep)
+    sg = p.outer.safety
+    if sg.enabled:
+        near_per_receiver(ob.fpos, peer_states(peers, view.peer_velocity, len(peers)), sg.kdim,
+                          sg.reach, ob.near, ob.near_count)
 
 
 def _tick_params(s: Scenario, transport: Transport) -> TickParams:
@@ -171,6 +178,8 @@ def _result(s: Scenario, ib: InnerBuffers, ob: OuterBuffers, rec: Records, stats
         sigma_rate_max=float(tot[T_SIGMA_RATE]), exit_status=exit_status,
         analysis=analysis if s.control.rate_controller == "l1" else None,
         wall_time=time.perf_counter() - t_wall,
+        safety=({"qp_residual_max": float(ob.safety[0]), "conflicts": int(ob.safety[1])}
+                if s.formation.safety == "cbf" else {}),
     )
 
 

@@ -173,3 +173,88 @@ class Grid:
         self.cells = np.zeros((max(m, 1), 3), dtype=np.int64)
         self.heads = np.full(table_size(m), -1, dtype=np.int64)
         self.nxt = np.full(max(m, 1), -1, dtype=np.int64)
+
+
+@njit(cache=True)
+def _keep_nearest(out, count, i, src, j, d2):
+    """Row j of ``src`` (M, 6: position, velocity) among row i's nearest in ``out`` (M, K, 7):
+    appended while there is room, else in place of the farthest if it is closer."""
+    k, cap = count[i], out.shape[1]
+    if k < cap:
+        slot = k
+        count[i] = k + 1
+    else:
+        slot = 0
+        for s in range(1, cap):
+            if out[i, s, 6] > out[i, slot, 6]:
+                slot = s
+        if out[i, slot, 6] <= d2:
+            return
+    for a in range(6):
+        out[i, slot, a] = src[j, a]
+    out[i, slot, 6] = d2
+
+
+@njit(cache=True)
+def _d2(pos, i, j, kdim):
+    d2 = 0.0
+    for a in range(kdim):
+        e = pos[i, a] - pos[j, a]
+        d2 += e * e
+    return d2
+
+
+# long: a compiled kernel takes its arrays one by one (see _scan)
+@njit(cache=True)
+def near(src, kdim, reach, cells, heads, nxt, out, count):
+    """For each row i of ``src`` (M, 6: position [m], velocity [m/s]), the other rows closer
+    than ``reach`` in the first ``kdim`` coordinates, the nearest ``out.shape[1]`` of them,
+    into ``out[i, :count[i]]`` (position, velocity, squared distance): the grid with cells of
+    side ``reach`` (all pairs below DENSE_LIMIT)."""
+    m = src.shape[0]
+    r2 = reach * reach
+    count[:] = 0
+    if m <= DENSE_LIMIT:
+        for i in range(m):
+            for j in range(m):
+                if j != i:
+                    d2 = _d2(src, i, j, kdim)
+                    if d2 < r2:
+                        _keep_nearest(out, count, i, src, j, d2)
+        return
+    build_grid(src, kdim, reach, cells, heads, nxt)
+    mask = heads.shape[0] - 1
+    z = 1 if kdim == 3 else 0
+    for i in range(m):
+        for d0 in range(-1, 2):
+            for d1 in range(-1, 2):
+                for d2_ in range(-z, z + 1):
+                    c0, c1, c2 = cells[i, 0] + d0, cells[i, 1] + d1, cells[i, 2] + d2_
+                    j = heads[_bucket(c0, c1, c2, mask)]
+                    while j >= 0:
+                        if j != i and cells[j, 0] == c0 and cells[j, 1] == c1 and cells[j, 2] == c2:
+                            d2 = _d2(src, i, j, kdim)
+                            if d2 < r2:
+                                _keep_nearest(out, count, i, src, j, d2)
+                        j = nxt[j]
+
+
+@njit(cache=True)
+def near_per_receiver(pos, peers, kdim, reach, out, count):
+    """As :func:`near` with what each receiver knows: ``pos`` (M, 3) the receivers,
+    ``peers`` (M, P, 6) position and velocity of each peer as receiver i knows it (NaN
+    position: unknown, skipped). When P == M the diagonal (the receiver itself) is skipped."""
+    m, p = peers.shape[0], peers.shape[1]
+    r2 = reach * reach
+    count[:] = 0
+    for i in range(m):
+        src = peers[i]
+        for j in range(p):
+            if p == m and j == i:
+                continue
+            d2 = 0.0
+            for a in range(kdim):
+                e = pos[i, a] - src[j, a]
+                d2 += e * e
+            if d2 < r2:  # False for NaN
+                _keep_nearest(out, count, i, src, j, d2)

@@ -27,12 +27,20 @@ from ..formation.potentials import (
     formation_pull,
     shaped_acceleration,
 )
+from ..formation.safety import (
+    MAX_NEIGHBOURS,
+    MAX_ROWS,
+    NEAR_COLUMNS,
+    SafetyGains,
+    safe_acceleration,
+    safety_gains,
+)
 from ..jit import njit
 from ..plugins import is_spec
 from ..scenarios.model import Scenario
 from ..vec3 import row, store, store_row
 from .inner_loop import NoUserLaw
-from .neighbours import repulsion_per_receiver
+from .neighbours import near_per_receiver, repulsion_per_receiver
 
 Array = NDArray[np.float64]
 
@@ -47,6 +55,7 @@ class OuterParams(NamedTuple):
     formation_user: bool  # a user formation law gives the shape's pull (its gains travel
     #                       apart, see inner_loop.user_rate)
     position_user: bool  # a user position controller gives the leader's acceleration
+    safety: SafetyGains  # the separation filter on the followers' commands (formation.safety)
 
 
 def outer_params(s: Scenario) -> OuterParams:
@@ -57,6 +66,7 @@ def outer_params(s: Scenario) -> OuterParams:
         formation=formation_gains(s.formation),
         failsafe=failsafe_gains(fs.timeout, fs.action, fs.land_speed, 1.0 / s.control.outer_rate),
         formation_user=law is not None, position_user=is_spec(s.control.position_controller),
+        safety=safety_gains(s.formation),
     )
 
 
@@ -126,6 +136,36 @@ def follower_commands(p, user, state, first_id, leader, rep, guard, a_des):
         store_row(a_des, i + 1, u)
 
 
+# long: the swarm's commands, what each follower knows of its neighbours and of the leader,
+# its guard state, the scratch rows and the counters: a compiled loop takes its arrays one by one
+@njit(cache=True)
+def filter_commands(g, state, near, leader, lost, rows, a_des, stats):
+    """Rows 1.. of ``a_des`` through the separation filter (``formation.safety``): row i + 1
+    is follower i in ``state`` row i + 1; ``near`` = (neighbours (F, K, NEAR_COLUMNS),
+    counts (F,)) as each follower knows them (``sim.neighbours.near``); ``leader`` =
+    (position, velocity, acceleration), each (F, 3), used by the followers not ``lost``;
+    ``rows`` (MAX_ROWS, 4) scratch; ``stats`` (2,) [largest residual [m/s^2], conflicts]."""
+    nb, count = near
+    lp, lv, la = leader
+    for i in range(count.shape[0]):
+        u, res, conflicts = safe_acceleration(
+            row(a_des, i + 1), state[i + 1], nb[i], count[i],
+            (row(lp, i), row(lv, i), row(la, i)), not lost[i], g, rows)
+        store_row(a_des, i + 1, u)
+        stats[0] = max(stats[0], res)
+        stats[1] += conflicts
+
+
+class SafetyBuffers:
+    """Scratch of the separation filter for F followers and its counters."""
+
+    def __init__(self, followers: int) -> None:
+        self.near = np.zeros((followers, MAX_NEIGHBOURS, NEAR_COLUMNS))
+        self.count = np.zeros(followers, dtype=np.int64)
+        self.rows = np.zeros((MAX_ROWS, 4))
+        self.stats = np.zeros(2)  # [largest residual [m/s^2], conflicts]
+
+
 class FollowerGuard:
     """The failsafe guard's state for F followers (``control.failsafe.guard_update``)."""
 
@@ -149,13 +189,16 @@ class FollowerGuard:
         return self._modes[1:].copy()
 
 
+# long: the agents' call, with the compiled copy of the loop and the filter's scratch they keep
 def follower_acceleration_of(p: OuterParams, fstate: Array, view: SwarmView,
                              guard: FollowerGuard, first_id: int = 1,
-                             commands: Any = None, user: Any = None) -> Array:
+                             commands: Any = None, user: Any = None,
+                             safety: SafetyBuffers | None = None) -> Array:
     """Desired accelerations (F, 3) of followers ``first_id``.. in states ``fstate`` (F, 12)
     given what the transport's ``view`` says of the leader and the peers (``commands``: the
     compiled ``follower_commands`` to use, a copy with a user formation law's pull, and
-    ``user`` that law's gains)."""
+    ``user`` that law's gains; ``safety``: the separation filter's scratch and counters, kept
+    by the caller)."""
     f = fstate.shape[0]
     pos = np.ascontiguousarray(fstate[:, 0:3], dtype=float)
     peers = np.asarray(view.peer_position, dtype=float)
@@ -173,7 +216,23 @@ def follower_acceleration_of(p: OuterParams, fstate: Array, view: SwarmView,
               c(view.leader_acceleration, dtype=float))
     (commands or follower_commands)(p, NoUserLaw(0.0) if user is None else user, state,
                                     first_id, leader, rep, (guard.lost, guard.hold_pos), a_des)
+    if p.safety.enabled:
+        sb = safety or SafetyBuffers(f)
+        near_per_receiver(pos, peer_states(peers, view.peer_velocity, f), p.safety.kdim,
+                          p.safety.reach, sb.near, sb.count)
+        filter_commands(p.safety, state, (sb.near, sb.count), leader, guard.lost, sb.rows,
+                        a_des, sb.stats)
     return a_des[1:]
+
+
+def peer_states(peers: Array, velocity: Array | None, f: int) -> Array:
+    """(F, P, 6) peer positions ``peers`` (F, P, 3) and velocities (``velocity`` (P, 3) or
+    (F, P, 3); None: unknown, NaN) as each receiver knows them."""
+    out = np.full((*peers.shape[:2], 6), np.nan)
+    out[:, :, 0:3] = peers
+    if velocity is not None:
+        out[:, :, 3:6] = velocity
+    return out
 
 
 def leader_acceleration_of(p: OuterParams, state: Array, ref: tuple[Array, Array, Array],

@@ -38,6 +38,8 @@ class Result:
     analysis: L1Analysis | None
     wall_time: float  # [s]
     comm: dict = field(default_factory=dict)  # transport statistics (DDS)
+    # formation.safety = "cbf": {"qp_residual_max" [m/s^2], "conflicts"} of the filter
+    safety: dict = field(default_factory=dict)
     comparisons: dict[str, Result] = field(default_factory=dict)
 
     @property

@@ -28,8 +28,8 @@ from .inner_loop import (
     l1_terms,
     set_acceleration,
 )
-from .neighbours import min_distance, repulsion
-from .outer_loop import OuterParams, follower_commands, leader_command
+from .neighbours import min_distance, near, repulsion
+from .outer_loop import OuterParams, filter_commands, follower_commands, leader_command
 
 Array = NDArray[np.float64]
 PAUSED, COMPLETED, DIVERGED, BAD_TORQUE = 0, 1, 2, 3
@@ -63,6 +63,11 @@ class OuterBuffers(NamedTuple):
     age: Array  # (F,) age of that knowledge [s]
     rep: Array  # (F, 3) summed repulsion [m/s^2]
     fpos: Array  # (F, 3) follower positions (scratch)
+    fstate: Array  # (F, 6) follower positions and velocities (scratch of the safety filter)
+    near: Array  # (F, K, 7) each follower's nearest followers (formation.safety: NEAR_COLUMNS)
+    near_count: NDArray[np.int64]  # (F,) how many of them
+    rows: Array  # (MAX_ROWS, 4) the safety filter's constraint rows (scratch)
+    safety: Array  # (2,) [largest QP residual [m/s^2], conflicts] of the safety filter
     cells: NDArray[np.int64]  # neighbour grid buffers (sim.neighbours.Grid)
     heads: NDArray[np.int64]
     nxt: NDArray[np.int64]
@@ -127,6 +132,12 @@ def _ideal_view(p, t, state, ob):
     _follower_positions(state, ob.fpos)
     fg = p.outer.formation
     repulsion(ob.fpos, fg.kdim, fg.spacing, fg.repulsion_gain, ob.rep, ob.cells, ob.heads, ob.nxt)
+    sg = p.outer.safety
+    if sg.enabled:
+        for i in range(ob.fstate.shape[0]):
+            for a in range(6):
+                ob.fstate[i, a] = state[i + 1, a]
+        near(ob.fstate, sg.kdim, sg.reach, ob.cells, ob.heads, ob.nxt, ob.near, ob.near_count)
 
 
 @njit(cache=True)
@@ -140,6 +151,9 @@ def _outer_tick(p, user, ref, state, ib, ob):
                  ob.totals[T_FAILSAFE:T_FAILSAFE + 1])
     follower_commands(p.outer, shape_gains, state, 1, (ob.lp, ob.lv, ob.la), ob.rep,
                       (ob.lost, ob.hold), ob.a_des)
+    if p.outer.safety.enabled:
+        filter_commands(p.outer.safety, state, (ob.near, ob.near_count), (ob.lp, ob.lv, ob.la),
+                        ob.lost, ob.rows, ob.a_des, ob.safety)
     set_acceleration(p.inner, state, ob.a_des, ob.yaw, ib.thrust, ib.euler_des)
 
 
