@@ -1,0 +1,196 @@
+"""The separation safety filter (formation.safety = "cbf"): the QP, hand cases, whole runs."""
+
+from __future__ import annotations
+
+import itertools
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from skyflock.formation.potentials import FormationParams
+from skyflock.formation.safety import (
+    MAX_NEIGHBOURS,
+    MAX_ROWS,
+    NEAR_COLUMNS,
+    TOL,
+    safe_acceleration,
+    safety_gains,
+    solve,
+)
+from skyflock.metrics.summary import summarize
+from skyflock.scenarios import ScenarioError, load
+from skyflock.sim.runner import run
+
+G = safety_gains(FormationParams(safety="cbf"))  # d_s = 1.9 m, alpha = 2, 2 1/s, a_max 4
+NO_LEADER = ((math.nan,) * 3, (math.nan,) * 3, (math.nan,) * 3)
+
+
+def reference_qp(u0: np.ndarray, rows: np.ndarray, k: int, accel: float) -> np.ndarray | None:
+    """min |u - u0|^2, n . u >= b and the bound, by trying every active set of at most k rows
+    (the KKT point: feasible, multipliers >= 0); None if the rows are infeasible."""
+    lo, hi = np.minimum(-accel, u0[:k]), np.maximum(accel, u0[:k])
+    n = [r[:k] for r in rows] + [e for a in range(k) for e in (np.eye(k)[a], -np.eye(k)[a])]
+    b = list(rows[:, 3]) + [v for a in range(k) for v in (lo[a], -hi[a])]
+    n, b = np.array(n), np.array(b)
+    for size in range(k + 1):
+        for act in itertools.combinations(range(len(b)), size):
+            a = n[list(act)]
+            if size and abs(np.linalg.det(a @ a.T)) < 1e-12:
+                continue
+            lam = np.linalg.solve(a @ a.T, b[list(act)] - a @ u0[:k]) if size else np.zeros(0)
+            u = u0[:k] + a.T @ lam
+            if np.all(lam >= -1e-10) and np.all(n @ u >= b - 1e-9):
+                return np.concatenate([u, u0[k:]])
+    return None
+
+
+@pytest.mark.parametrize("k", [2, 3])
+def test_qp_meets_every_row_and_is_the_closest_point(k: int) -> None:
+    """On random feasible rows the solution satisfies every row and the bound to TOL and
+    equals the exhaustive active-set reference."""
+    rng = np.random.default_rng(k)
+    g = G._replace(kdim=k)
+    checked = 0
+    for _ in range(400):
+        m = int(rng.integers(1, 6))
+        rows = np.zeros((MAX_ROWS, 4))
+        nrm = rng.normal(size=(m, 3))
+        if k == 2:
+            nrm[:, 2] = 0.0
+        rows[:m, :3] = nrm / np.linalg.norm(nrm, axis=1)[:, None]
+        rows[:m, 3] = rng.normal(size=m) * 2.0
+        u0 = rng.normal(size=3) * 3.0
+        ref = reference_qp(u0, rows[:m], k, g.accel)
+        if ref is None:
+            continue
+        u, res, conflicts = solve((u0[0], u0[1], u0[2]), rows.copy(), m, g)
+        assert conflicts == 0 and res <= TOL
+        u = np.array(u)
+        assert np.all(rows[:m, :3] @ u >= rows[:m, 3] - TOL)
+        assert np.all(np.abs(u[:k]) <= np.maximum(g.accel, np.abs(u0[:k])) + 1e-12)
+        np.testing.assert_allclose(u, ref, atol=1e-8)
+        checked += 1
+    assert checked > 200
+
+
+def test_qp_returns_the_nominal_when_no_row_is_active() -> None:
+    """u_nom satisfying every row (even beyond a_max) comes back bit for bit."""
+    rows = np.zeros((MAX_ROWS, 4))
+    rows[0] = (1.0, 0.0, 0.0, -1.0)
+    rows[1] = (0.0, 1.0, 0.0, -7.0)
+    for u0 in [(0.3, -2.0, 9.0), (-0.999, 5.5, -1.0), (7.0, -6.0, 0.0)]:
+        u, res, conflicts = solve(u0, rows.copy(), 2, G)
+        assert u == u0 and res == 0.0 and conflicts == 0
+
+
+def _pair(x: float, vx: float) -> np.ndarray:
+    s = np.zeros(12)
+    s[0], s[3] = x, vx
+    return s
+
+
+def test_head_on_followers_each_take_half_the_braking() -> None:
+    """Two followers 2.5 m apart closing at 2 m/s: by hand, h = 2.5^2 - 1.9^2 = 2.64,
+    C = -(4 + 4 (-5) + 0.5 * 4 * 2.64) = 10.72, each takes C/2 over |dp| = 2.5: 2.144 m/s^2
+    of braking, the same for both, away from each other."""
+    a, b = _pair(0.0, 1.0), _pair(2.5, -1.0)
+    near = np.zeros((MAX_NEIGHBOURS, NEAR_COLUMNS))
+    rows = np.zeros((MAX_ROWS, 4))
+    near[0, :6] = b[:6]
+    ua, res, c = safe_acceleration((0.0, 0.0, 0.0), a, near, 1, NO_LEADER, False, G, rows)
+    near[0, :6] = a[:6]
+    ub, _, _ = safe_acceleration((0.0, 0.0, 0.0), b, near, 1, NO_LEADER, False, G, rows)
+    assert ua == pytest.approx((-2.144, 0.0, 0.0), abs=1e-12) and res <= TOL and c == 0
+    assert ub == pytest.approx((2.144, 0.0, 0.0), abs=1e-12)
+    # the pair's whole condition holds with both: psi_2 = 2 dp.(ua - ub) + 2|dv|^2 + ... = 0
+    dp, dv = -2.5, 2.0
+    psi2 = 2 * dp * (ua[0] - ub[0]) + 2 * dv * dv + 2 * 4.0 * dp * dv + 4.0 * (6.25 - 1.9**2)
+    assert psi2 == pytest.approx(0.0, abs=1e-9)
+
+
+def test_the_leader_row_is_taken_whole_and_dropped_when_lost() -> None:
+    """A follower closing on the leader at 1 m/s from 2.5 m: C = -(1 - 10 + 5.28) = 3.72,
+    the whole of it over 2.5 m: 1.488 m/s^2; with the leader's data lost, no row."""
+    x = _pair(0.0, 1.0)
+    near = np.zeros((MAX_NEIGHBOURS, NEAR_COLUMNS))
+    rows = np.zeros((MAX_ROWS, 4))
+    lead = ((2.5, 0.0, 5.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+    u, _, _ = safe_acceleration((0.5, 0.2, 0.1), x, near, 0, lead, True, G, rows)
+    assert u == pytest.approx((-1.488, 0.2, 0.1), abs=1e-12)  # z: the altitude hold's own
+    u, _, _ = safe_acceleration((0.5, 0.2, 0.1), x, near, 0, lead, False, G, rows)
+    assert u == (0.5, 0.2, 0.1)
+
+
+def test_a_row_beyond_the_bound_brakes_fully_and_is_counted() -> None:
+    """Closing on the leader at 4 m/s from 2 m: h = 0.39, C = -(16 - 32 + 0.78) = 15.22,
+    over 2 m: 7.61 m/s^2 of braking, more than a_max = 4: the filter brakes at the bound,
+    counts the conflict and reports what is left unmet (3.61 m/s^2)."""
+    x = _pair(0.0, 4.0)
+    near = np.zeros((MAX_NEIGHBOURS, NEAR_COLUMNS))
+    rows = np.zeros((MAX_ROWS, 4))
+    lead = ((2.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+    u, res, c = safe_acceleration((1.0, 0.5, 0.0), x, near, 0, lead, True, G, rows)
+    assert c == 1 and res == pytest.approx(7.61 - G.accel, abs=1e-6)
+    assert u[0] == pytest.approx(-G.accel, abs=1e-6) and u[1] == pytest.approx(0.5)
+
+
+def test_squeezed_between_two_the_filter_keeps_one_row() -> None:
+    """Two neighbours closing from both sides at 1.5 m/s from 2 m ask u_x >= 2.2425 and
+    u_x <= -2.2425 (h = 0.39, C = 8.97, half of it over 2 m): a conflict, one row given up,
+    the other met exactly."""
+    x = _pair(0.0, 0.0)
+    near = np.zeros((MAX_NEIGHBOURS, NEAR_COLUMNS))
+    near[0, :6] = _pair(-2.0, 1.5)[:6]
+    near[1, :6] = _pair(2.0, -1.5)[:6]
+    rows = np.zeros((MAX_ROWS, 4))
+    u, res, c = safe_acceleration((0.0, 0.0, 0.0), x, near, 2, NO_LEADER, False, G, rows)
+    assert c == 1 and res <= TOL
+    assert abs(u[0]) == pytest.approx(2.2425, abs=1e-9) and u[1] == 0.0
+
+
+def test_bad_safety_keys_fail_on_one_line() -> None:
+    """Each key names itself and what it accepts."""
+    with pytest.raises(ScenarioError, match=r"^formation\.safety: must be one of 'none', 'cbf'"):
+        load("paper-fig3", ["formation.safety=cbx"])
+    accel = r"^formation\.safety_accel: must be a number in \(0, 1000\]"
+    with pytest.raises(ScenarioError, match=accel):
+        load("paper-fig3", ["formation.safety_accel=0"])
+    with pytest.raises(ScenarioError, match=r"^formation\.safety_range: must be > the protected"):
+        load("paper-fig3", ["formation.safety_range=1.5"])
+
+
+def _fig7(safety: str) -> dict:
+    s = load("paper-fig7", ["compare=[]", "transport=ideal", f"formation.safety={safety}"])
+    return summarize(run(s))
+
+
+def test_paper_fig7_keeps_the_spacing_with_cbf_only() -> None:
+    """On the semicircle the paper's law bunches the followers under 0.9 L; the filter keeps
+    them at d_s (ideal transport, the same law as through DDS)."""
+    none, cbf = _fig7("none"), _fig7("cbf")
+    assert none["min_follower_separation"] < 0.9 * 2.0
+    assert cbf["min_follower_separation"] >= 0.9 * 2.0
+    assert cbf["converged"] and cbf["safety"]["conflicts"] == 0
+    assert cbf["safety"]["qp_residual_max"] <= TOL
+
+
+@pytest.mark.slow
+def test_agents_with_cbf_hold_the_spacing_through_a_failover(tmp_path: Path) -> None:
+    """skyflock experiment failover, 8 followers, cbf: every follower pair stays >= 0.9 L
+    and each follower >= 0.9 L from the leader while the ring re-forms round the backup
+    (the paper's law alone brings two within 1.5 m, docs/faults.md)."""
+    out = tmp_path / "fo"
+    cmd = [sys.executable, "-m", "skyflock", "experiment", "failover", "paper-fig6", "--out",
+           str(out), "--set", "duration=16", "--set", "followers=8", "--set",
+           "formation.safety=cbf"]
+    p = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stdout[-2000:] + p.stderr[-2000:]
+    m = json.loads((out / "failover.json").read_text())
+    assert m["min_follower_separation"] >= 0.9 * 2.0
+    assert m["min_distance_to_leader"] >= 0.9 * 2.0
+    assert m["reform_time"] is not None
