@@ -16,7 +16,7 @@ from pathlib import Path
 
 from .common import Row, Skipped, check, machine, table
 
-SECTIONS = ("sim", "regression", "rotorpy", "dds", "launch")
+SECTIONS = ("sim", "regression", "safety", "rotorpy", "dds", "launch")
 
 
 def _clean(v):
@@ -61,6 +61,12 @@ def run(quick: bool, out: Path, only: tuple[str, ...] = SECTIONS,
         rows += r
         skipped += s
         raw["regression"] = x
+    if "safety" in only:
+        from .safetybench import safety_rows
+
+        r, x = safety_rows(quick)
+        rows += r
+        raw["safety"] = x
     if "rotorpy" in only:
         from . import rotorpy_bench
 

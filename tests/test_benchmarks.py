@@ -17,7 +17,7 @@ ROOT = Path(__file__).resolve().parent.parent
 SECTIONS = {
     "paper-fig3, ideal: real-time factor", "paper-fig3, in-process DDS",
     "followers, ideal, 1 kHz: vehicle-steps/s", "cost exponent", "memory per vehicle",
-    "DDS round trip p50", "DDS throughput", "launch,",
+    "DDS round trip p50", "DDS throughput", "launch,", "with formation.safety = 'cbf'",
 }
 
 
