@@ -17,7 +17,10 @@ pair found is closer than h, no pair closer than it can have been missed).
 Below ``DENSE_LIMIT`` points the O(M^2) loops are cheaper and are used
 instead. The force of a pair is the formation law's
 (``formation.potentials.repulsion_coefficient``); the tests check the sums against an
-independent NumPy reference (SciPy k-d tree).
+independent NumPy reference (SciPy k-d tree). The separation filter
+(``formation.safety``) takes each follower's nearest neighbours within its range from the
+same grid, built with cells of that range (:func:`near`), or from what each receiver knows
+(:func:`near_per_receiver`).
 """
 
 from __future__ import annotations
