@@ -26,7 +26,9 @@ from skyflock.metrics.summary import summarize
 from skyflock.scenarios import ScenarioError, load
 from skyflock.sim.runner import run
 
-G = safety_gains(FormationParams(safety="cbf"))  # d_s = 1.9 m, alpha = 2, 2 1/s, a_max 4
+# d_s = 1.9 m, alpha_1 = alpha_2 = 2 1/s (round hand numbers), a_max = 4 m/s^2 (default)
+G = safety_gains(FormationParams(safety="cbf", safety_fraction=0.95, safety_alpha1=2.0,
+                                 safety_alpha2=2.0))
 NO_LEADER = ((math.nan,) * 3, (math.nan,) * 3, (math.nan,) * 3)
 
 
@@ -139,18 +141,18 @@ def test_a_row_beyond_the_bound_brakes_fully_and_is_counted() -> None:
     assert u[0] == pytest.approx(-G.accel, abs=1e-6) and u[1] == pytest.approx(0.5)
 
 
-def test_squeezed_between_two_the_filter_keeps_one_row() -> None:
+def test_squeezed_between_two_the_filter_shares_the_shortfall() -> None:
     """Two neighbours closing from both sides at 1.5 m/s from 2 m ask u_x >= 2.2425 and
-    u_x <= -2.2425 (h = 0.39, C = 8.97, half of it over 2 m): a conflict, one row given up,
-    the other met exactly."""
+    u_x <= -2.2425 (h = 0.39, C = 8.97, half of it over 2 m): a conflict; the least-squares
+    compromise leaves each row short by the same 2.2425 m/s^2 (u_x = 0), not one dropped."""
     x = _pair(0.0, 0.0)
     near = np.zeros((MAX_NEIGHBOURS, NEAR_COLUMNS))
     near[0, :6] = _pair(-2.0, 1.5)[:6]
     near[1, :6] = _pair(2.0, -1.5)[:6]
     rows = np.zeros((MAX_ROWS, 4))
-    u, res, c = safe_acceleration((0.0, 0.0, 0.0), x, near, 2, NO_LEADER, False, G, rows)
-    assert c == 1 and res <= TOL
-    assert abs(u[0]) == pytest.approx(2.2425, abs=1e-9) and u[1] == 0.0
+    u, res, c = safe_acceleration((0.3, 0.0, 0.0), x, near, 2, NO_LEADER, False, G, rows)
+    assert c == 1 and res == pytest.approx(2.2425, abs=1e-2)
+    assert u[0] == pytest.approx(0.0, abs=1e-2) and u[1] == 0.0
 
 
 def test_bad_safety_keys_fail_on_one_line() -> None:
@@ -170,11 +172,12 @@ def _fig7(safety: str) -> dict:
 
 
 def test_paper_fig7_keeps_the_spacing_with_cbf_only() -> None:
-    """On the semicircle the paper's law bunches the followers under 0.9 L; the filter keeps
-    them at d_s (ideal transport, the same law as through DDS)."""
+    """On the semicircle the paper's law bunches the followers under 0.9 L; the filter (its
+    defaults: d_s = L) keeps them at d_s (ideal transport, the same law as through DDS)."""
     none, cbf = _fig7("none"), _fig7("cbf")
     assert none["min_follower_separation"] < 0.9 * 2.0
     assert cbf["min_follower_separation"] >= 0.9 * 2.0
+    assert cbf["min_follower_separation"] >= 2.0 - 0.01  # d_s, less 1 cm for the lag
     assert cbf["converged"] and cbf["safety"]["conflicts"] == 0
     assert cbf["safety"]["qp_residual_max"] <= TOL
 

@@ -57,11 +57,12 @@ class FormationParams:
     # separation safety filter on the law's command (formation/safety.py, docs/safety.md):
     # "none" (the law's command, unchanged) | "cbf" (control barrier functions, a small QP)
     safety: str = "none"
-    safety_fraction: float = 0.95  # d_s / L [-]: the protected distance (0.9 L + lag margin)
+    safety_fraction: float = 1.0  # d_s / L [-]: the protected distance (0.9 L + 0.1 L margin
+    #                               for the vehicle's lag and for conflicts, docs/safety.md)
     safety_range: float = 4.0  # [m] the other followers and the leader closer than this
     #                            enter a follower's filter
-    safety_alpha1: float = 2.0  # alpha_1 [1/s]: psi_1 = h' + alpha_1 h (the barrier's rate)
-    safety_alpha2: float = 2.0  # alpha_2 [1/s]: psi_1' + alpha_2 psi_1 >= 0 (its own rate)
+    safety_alpha1: float = 4.0  # alpha_1 [1/s]: psi_1 = h' + alpha_1 h (the barrier's rate)
+    safety_alpha2: float = 4.0  # alpha_2 [1/s]: psi_1' + alpha_2 psi_1 >= 0 (its own rate)
     safety_accel: float = 4.0  # a_max [m/s^2] per axis: the filter's bound (or the law's own
     #                            command on an axis where that is larger)
 

@@ -25,13 +25,12 @@ The QP is solved exactly by the dual active-set method of Goldfarb and Idnani (1
 unit Hessian: start at u_nom, add the most violated row, move along its normal projected off
 the active rows while dropping rows whose multipliers reach zero; at most ``kdim`` rows are
 active, each step is a closed-form projection. When the rows conflict (no u satisfies them
-and the bound) the filter keeps the bound and takes one barrier row (the one that could not
-be added, or, when a bound row could not, the active barrier row with the largest
-multiplier): it first lowers that row's demand to the most the bound allows along its normal
-(full braking), and gives the row up if it conflicts again; each is a conflict, counted, and
-the QP is solved again. ``solve`` returns the largest violation of the rows as asked, those
-given up excepted (the residual: below ``TOL`` unless there was a conflict or the step cap
-was reached).
+and the bound) the filter keeps the bound and takes the least-squares compromise instead,
+min |u - u_nom|^2 + rho sum_k s_k^2 with n_k . u >= b_k - s_k (``SOFT_WEIGHT`` rho), by dual
+coordinate ascent (Hildreth), and counts a conflict: opposite rows share the shortfall
+rather than one of them being dropped. ``solve`` returns the largest violation left of the
+rows as asked (the residual: below ``TOL`` unless there was a conflict or the step cap was
+reached).
 """
 
 from __future__ import annotations
@@ -156,44 +155,51 @@ def _slack(rows, r, u):
 def solve(u_nom, rows, m, g):
     """The QP of the module for barrier rows 0..m-1 of ``rows`` (MAX_ROWS, 4): (u (Vec3)
     [m/s^2], residual [m/s^2], conflicts). Rows m.. are overwritten with the bound."""
+    ok = True
+    for k in range(m):
+        ok = ok and (rows[k, 0] * u_nom[0] + rows[k, 1] * u_nom[1] + rows[k, 2] * u_nom[2]
+                     >= rows[k, 3] - TOL)
+    if ok:  # no barrier row is active: the law's command, untouched
+        return (u_nom[0], u_nom[1], u_nom[2]), 0.0, 0
     total = _box_rows(u_nom, rows, m, g)
-    asked = rows[:total, 3].copy()  # the rows' bounds before any is relaxed
-    dropped = np.zeros(total, np.bool_)
-    relaxed = np.zeros(total, np.bool_)
-    conflicts, steps = 0, 0
-    while True:
-        u, r, steps = _active_set(u_nom, rows, (m, total), dropped, steps)
-        if r < 0:
-            break
-        conflicts += 1  # a conflict: relax barrier row r to the most the bound allows, or
-        most = _most_within_bound(rows, r, u_nom, g)  # (relaxed already) give it up
-        if not relaxed[r] and rows[r, 3] > most:
-            rows[r, 3] = most
-            relaxed[r] = True
-        else:
-            dropped[r] = True
+    u, r, _ = _active_set(u_nom, rows, (m, total), np.zeros(total, np.bool_), 0)
+    conflicts = 0
+    if r >= 0:  # the rows conflict: the least-squares compromise within the bound
+        u = _least_violation(u_nom, rows, m, total)
+        conflicts = 1
     for a in range(g.kdim):  # the bound, even at the step cap (a no-op otherwise)
         u[a] = min(max(u[a], min(-g.accel, u_nom[a])), max(g.accel, u_nom[a]))
     res = 0.0
     for k in range(total):
-        if not dropped[k]:
-            rows[k, 3] = asked[k]
-            res = max(res, -_slack(rows, k, u))
+        res = max(res, -_slack(rows, k, u))
     return (u[0], u[1], u[2]), res, conflicts
 
 
-@njit(cache=True, inline="always")
-def _most_within_bound(rows, r, u_nom, g):
-    """The largest n_r . u over the bound's box (less TOL): what row r can ask at most."""
-    most = 0.0
-    for a in range(g.kdim):
-        n = rows[r, a]
-        most += n * (max(g.accel, u_nom[a]) if n > 0.0 else min(-g.accel, u_nom[a]))
-    return most - TOL
+SOFT_WEIGHT = 100.0  # rho [-]: weight of a barrier row's squared violation against |u - u_nom|^2
+SOFT_SWEEPS = 400  # sweeps of the coordinate ascent on the compromise
 
 
-# long: the dual active-set method as one loop (add the most violated row, step, drop): its
-# state is five small arrays that a split would pass around
+@njit(cache=True)
+def _least_violation(u_nom, rows, m, total):
+    """min |u - u_nom|^2 + rho sum_k s_k^2 with n_k . u >= b_k - s_k for the barrier rows and
+    the bound kept (rows m..): dual coordinate ascent (Hildreth), whose dual is strictly
+    concave in the barrier multipliers, so it converges however the rows conflict."""
+    u = np.array([u_nom[0], u_nom[1], u_nom[2]])
+    lam = np.zeros(total)
+    for _ in range(SOFT_SWEEPS):
+        change = 0.0
+        for k in range(total):
+            soft = 1.0 / SOFT_WEIGHT if k < m else 0.0
+            d = max(-lam[k], (-_slack(rows, k, u) - soft * lam[k]) / (1.0 + soft))
+            lam[k] += d
+            for a in range(3):
+                u[a] += d * rows[k, a]
+            change = max(change, abs(d))
+        if change < TOL:
+            break
+    return u
+
+
 @njit(cache=True)
 def _active_set(u_nom, rows, sizes, dropped, steps):
     """Goldfarb-Idnani from u_nom over the rows not ``dropped`` (``sizes`` = (barrier rows,
