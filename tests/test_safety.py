@@ -172,12 +172,12 @@ def _fig7(safety: str) -> dict:
 
 
 def test_paper_fig7_keeps_the_spacing_with_cbf_only() -> None:
-    """On the semicircle the paper's law bunches the followers under 0.9 L; the filter (its
-    defaults: d_s = L) keeps them at d_s (ideal transport, the same law as through DDS)."""
+    """On the semicircle the paper's law bunches the followers under 0.9 L; the filter keeps
+    them at d_s = 0.95 L (ideal transport, the same law as through DDS)."""
     none, cbf = _fig7("none"), _fig7("cbf")
     assert none["min_follower_separation"] < 0.9 * 2.0
     assert cbf["min_follower_separation"] >= 0.9 * 2.0
-    assert cbf["min_follower_separation"] >= 2.0 - 0.01  # d_s, less 1 cm for the lag
+    assert cbf["min_follower_separation"] >= 1.9 - 0.01  # d_s, less 1 cm for the lag
     assert cbf["converged"] and cbf["safety"]["conflicts"] == 0
     assert cbf["safety"]["qp_residual_max"] <= TOL
 

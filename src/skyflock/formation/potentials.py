@@ -57,8 +57,9 @@ class FormationParams:
     # separation safety filter on the law's command (formation/safety.py, docs/safety.md):
     # "none" (the law's command, unchanged) | "cbf" (control barrier functions, a small QP)
     safety: str = "none"
-    safety_fraction: float = 1.0  # d_s / L [-]: the protected distance (0.9 L + 0.1 L margin
-    #                               for the vehicle's lag and for conflicts, docs/safety.md)
+    safety_fraction: float = 0.95  # d_s / L [-]: the protected distance (0.9 L + 0.05 L for
+    #                                the vehicle's lag, docs/safety.md; below L, where the
+    #                                repulsion still spreads the followers)
     safety_range: float = 4.0  # [m] the other followers and the leader closer than this
     #                            enter a follower's filter
     safety_alpha1: float = 4.0  # alpha_1 [1/s]: psi_1 = h' + alpha_1 h (the barrier's rate)
