@@ -278,8 +278,17 @@ def merge(s: Scenario, agents_dir: Path, wall: float) -> Result:
         sigma_rate_max=max((st.get("sigma_rate_max", 0.0) for st in stats.values()), default=0.0),
         exit_status=exit_status,
         analysis=analysis if s.control.rate_controller == "l1" else None, wall_time=wall,
-        comm=_merge_stats(s, stats),
+        comm=_merge_stats(s, stats), safety=_safety_stats(s, stats),
     )
+
+
+def _safety_stats(s: Scenario, stats: dict) -> dict:
+    """The separation filter's counters over every agent (formation.safety = "cbf")."""
+    if s.formation.safety != "cbf":
+        return {}
+    return {"qp_residual_max": max((st.get("safety_residual_max", 0.0) for st in stats.values()),
+                                   default=0.0),
+            "conflicts": sum(st.get("safety_conflicts", 0) for st in stats.values())}
 
 
 def _merge_stats(s: Scenario, stats: dict) -> dict:

@@ -49,7 +49,9 @@ MAX_ROWS = MAX_NEIGHBOURS + 1 + 6  # + the leader + the bound (two rows per axis
 NEAR_COLUMNS = 7  # a neighbour as the filter reads it: position (3), velocity (3), |dp|^2
 TOL = 1e-9  # [m/s^2] a row violated by less than this is satisfied
 ZERO_STEP = 1e-12  # |z|^2 below this: the new row's normal lies in the span of the active ones
-MAX_STEPS = 200  # active-set steps (adds and drops) of one solve, conflicts included
+MAX_STEPS = 200  # active-set steps (adds and drops) of one solve
+SOFT_WEIGHT = 100.0  # rho [-]: weight of a barrier row's squared violation against |u - u_nom|^2
+SOFT_SWEEPS = 400  # sweeps of the coordinate ascent on the compromise (conflicts only)
 
 
 class SafetyGains(NamedTuple):
@@ -173,10 +175,6 @@ def solve(u_nom, rows, m, g):
     for k in range(total):
         res = max(res, -_slack(rows, k, u))
     return (u[0], u[1], u[2]), res, conflicts
-
-
-SOFT_WEIGHT = 100.0  # rho [-]: weight of a barrier row's squared violation against |u - u_nom|^2
-SOFT_SWEEPS = 400  # sweeps of the coordinate ascent on the compromise
 
 
 @njit(cache=True)
