@@ -201,3 +201,19 @@ def test_agents_with_cbf_hold_the_spacing_through_a_failover(tmp_path: Path) -> 
     assert m["min_distance_to_leader"] >= 0.9 * 2.0
     stats = [json.loads(f.read_text()) for f in (out / "agents").glob("vehicle-*.json")]
     assert len(stats) == 9 and all(st["safety_conflicts"] == 0 for st in stats)
+
+
+@pytest.mark.slow
+def test_a_user_formation_law_is_filtered_too() -> None:
+    """A user law (examples.laws:Column, compiled into its own copy of the loop), slots L
+    apart, four followers forming the column behind a moving leader from the start ring:
+    the paper's repulsion lets two pass under 0.9 L (1.54 m), the filter holds d_s.
+    (Slow: the copy of the loop with the user law compiles once, about 25 s, then comes
+    from the cache.)"""
+    over = ["formation.law=examples.laws:Column", "formation_params.gap=2.0", "followers=4",
+            "duration=25"]
+    none = summarize(run(load("wedge-line", [*over, "formation.safety=none"])))
+    cbf = summarize(run(load("wedge-line", [*over, "formation.safety=cbf"])))
+    assert none["min_follower_separation"] < 0.9 * 2.0
+    assert cbf["min_follower_separation"] >= 1.9 - 0.01 and cbf["converged"]
+    assert cbf["safety"]["qp_residual_max"] <= TOL and cbf["safety"]["conflicts"] == 0
