@@ -90,6 +90,7 @@ class Agent:
 
         warm_kernels(s)  # compile / load every kernel of the tick now, not at the first tick
         self.guard = FollowerGuard(outer_params(self.s), 1)
+        self.safety = SafetyBuffers(1)  # the separation filter's scratch and counters
         self.mode = Mode.TRACK if self.is_leader else Mode.FORMATION
         lim = ValidationLimits(s.dds.position_bound, s.dds.speed_bound, s.dds.future_tolerance)
         self.validator = SampleValidator(s.vehicles, own_id=vid, limits=lim,
@@ -177,7 +178,6 @@ class Agent:
         self.recorder = Recorder(s, self.inner, (n_ticks - k0) // rec_every + 1, self.out,
                                  self.record_name)
         self.prm = outer_params(s)
-        self.safety = SafetyBuffers(1)  # the separation filter's scratch and counters
         self.commands = loops_for(s).follower_commands
         self.user_formation = user_formation_law(s)[1]
         self.leader_cmd = loops_for(s).leader_command
@@ -382,8 +382,8 @@ class Agent:
             "sigma_max": self.sigma_max, "sigma_rate_max": self.sigma_rate_max,
             "rejected": dict(self.validator.rejected), "dds_events": dict(self.events),
             "failsafe_time": self.guard.failsafe_time,
-            "safety_residual_max": float(self.safety.stats[0]) if hasattr(self, "safety") else 0.0,
-            "safety_conflicts": int(self.safety.stats[1]) if hasattr(self, "safety") else 0,
+            "safety_residual_max": float(self.safety.stats[0]),
+            "safety_conflicts": int(self.safety.stats[1]),
             "formation_config_received": self.config is not None or self.is_leader,
             "takeovers": list(ll.takeovers) if ll else [],
             "handbacks": list(ll.handbacks) if ll else [],
