@@ -23,7 +23,8 @@ CMD = [sys.executable, "-m", "skyflock"]
 BUILTIN = ", ".join(builtin_scenarios())
 HERE = ", ".join(sorted(name for _, name in socket.if_nameindex()))
 FORMATION_KEYS = ("altitude_offset, center_gain, damping, damping_mode, law, plane, radius, "
-                  "repulsion_gain, spacing, wedge_angle_deg")
+                  "repulsion_gain, safety, safety_accel, safety_alpha1, safety_alpha2, "
+                  "safety_fraction, safety_range, spacing, wedge_angle_deg")
 SECTIONS = ("[control], [dds], [failover], [failsafe], [faults], [formation], [ground], [initial], "
             "[l1], [leader], [output], [physics], [pid], [qos], [uncertainty], [vehicle]")
 

@@ -45,6 +45,7 @@ from ..security import vehicle_security
 from ..sim.inner_loop import InnerLoop
 from ..sim.outer_loop import (
     FollowerGuard,
+    SafetyBuffers,
     follower_acceleration_of,
     leader_acceleration_of,
     outer_params,
@@ -96,6 +97,7 @@ class Agent:
         warm_kernels(s)  # compile / load every kernel of the tick now, not at the first tick
         self.compile_time = time.perf_counter() - c0
         self.guard = FollowerGuard(outer_params(self.s), 1)
+        self.safety = SafetyBuffers(1)  # the separation filter's scratch and counters
         self.mode = Mode.TRACK if self.is_leader else Mode.FORMATION
         lim = ValidationLimits(s.dds.position_bound, s.dds.speed_bound, s.dds.future_tolerance)
         self.validator = SampleValidator(s.vehicles, own_id=vid, limits=lim,
@@ -368,7 +370,7 @@ class Agent:
             leader_position=leader[None, 0:3], leader_velocity=leader[None, 3:6],
             leader_acceleration=leader[None, 6:9], leader_age=np.array([age]),
             leader_fresh=np.array([age < 1.0 / self.s.control.outer_rate]),
-            peer_position=peers[None],
+            peer_position=peers[None], peer_velocity=self.known[None, 1:, 3:6],
         )
 
     def _take_role(self, t: float, lead: bool) -> None:
@@ -409,7 +411,7 @@ class Agent:
             self.mode = Mode(int(self.guard.update(self.state[:, POS], view.leader_age)[0]))
             self.a_des = follower_acceleration_of(self.prm, self.state, view, self.guard,
                                                   self.vid, self.commands,
-                                                  self.user_formation)
+                                                  self.user_formation, self.safety)
         self.inner.set_acceleration(self.state, self.a_des)
 
     def _flush(self, status: str, wait: bool = True) -> None:
@@ -428,6 +430,8 @@ class Agent:
             "sigma_max": self.sigma_max, "sigma_rate_max": self.sigma_rate_max,
             "rejected": dict(self.validator.rejected), "dds_events": dict(self.events),
             "failsafe_time": self.guard.failsafe_time,
+            "safety_residual_max": float(self.safety.stats[0]),
+            "safety_conflicts": int(self.safety.stats[1]),
             "formation_config_received": self.config is not None or self.is_leader,
             "takeovers": list(ll.takeovers) if ll else [],
             "handbacks": list(ll.handbacks) if ll else [],

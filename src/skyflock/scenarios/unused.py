@@ -103,6 +103,8 @@ def _leader_unused(trajectory: str, name: str) -> str | None:
 def _detail_unused(s: Scenario, key: str) -> str | None:
     if key == "formation.wedge_angle_deg" and s.formation.law != "wedge":
         return f"formation.law = {s.formation.law!r}"
+    if key.startswith("formation.safety_") and s.formation.safety == "none":
+        return "formation.safety = 'none'"
     if key == "failsafe.land_speed" and s.failsafe.action != "land":
         return f"failsafe.action = {s.failsafe.action!r}"
     if key == "ground.height" and not s.ground.enabled:
