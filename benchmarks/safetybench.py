@@ -39,7 +39,7 @@ def safety_rows(quick: bool) -> tuple[list[Row], dict]:
         dur = ["duration=2"] if quick else (["duration=50"] if scenario == "paper-fig7"
                                             else ["duration=20"])
         repeats = 1 if quick else 2
-        simulate(load(scenario, [*over, "duration=0.05", "formation.safety=cbf"]))  # compile
+        simulate(load(scenario, [*over, "duration=0.1", "formation.safety=cbf"]))  # compile
         none, ticks, f = _per_tick(scenario, [*over, *dur], repeats)
         cbf, _, _ = _per_tick(scenario, [*over, *dur, "formation.safety=cbf"], repeats)
         raw[name] = {"ticks": ticks, "followers": f, "none_s_per_tick": none,
