@@ -106,12 +106,18 @@ def _special(buf, pos, v):
 
 
 @njit(cache=True)
-def _g9(buf, pos, v):
-    """``%.9g`` of ``v``; returns (end, ambiguous)."""
+def _sign(buf, pos, v):
+    """A minus for a negative ``v`` (-0.0 included, as printf writes it); returns (end, |v|)."""
     if v < 0.0 or (v == 0.0 and math.copysign(1.0, v) < 0.0):
         buf[pos] = 45
-        pos += 1
-        v = -v
+        return pos + 1, -v
+    return pos, v
+
+
+@njit(cache=True)
+def _g9(buf, pos, v):
+    """``%.9g`` of ``v``; returns (end, ambiguous)."""
+    pos, v = _sign(buf, pos, v)
     end = _special(buf, pos, v)
     if end >= 0:
         return end, False
@@ -134,10 +140,7 @@ def _g9(buf, pos, v):
 @njit(cache=True)
 def _f4(buf, pos, v):
     """``%.4f`` of finite ``v`` below 1e14; returns (end, ambiguous)."""
-    if v < 0.0 or (v == 0.0 and math.copysign(1.0, v) < 0.0):
-        buf[pos] = 45
-        pos += 1
-        v = -v
+    pos, v = _sign(buf, pos, v)
     q = v * 1e4
     frac = q - math.floor(q)
     qi = math.floor(q + 0.5)
