@@ -15,7 +15,6 @@ checked again before it flies: the rules cannot be bypassed.
 
 from __future__ import annotations
 
-import tomllib
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
@@ -26,7 +25,7 @@ from .metrics.summary import summarize
 from .metrics.timeseries import records
 from .outputs import write_outputs
 from .scenarios import Scenario, ScenarioError, describe_builtin, from_dict
-from .scenarios.loader import resolve
+from .scenarios.loader import read_document
 from .sim.engine import Progress
 from .sim.result import Result
 from .sim.runner import run as _run
@@ -43,15 +42,7 @@ def load(source: str | Path | Scenario, overrides: Iterable[str] | str = (),
     ``overrides`` ("formation.radius=4") and keyword ``keys`` (see the module docstring)."""
     if isinstance(overrides, str):
         overrides = [overrides]
-    if isinstance(source, Scenario):
-        doc = source.to_dict()
-    else:
-        path = resolve(source)
-        try:
-            doc = tomllib.loads(path.read_text(encoding="utf-8"))
-        except tomllib.TOMLDecodeError as exc:
-            raise ScenarioError(f"{path.name}: not valid TOML ({exc})") from None
-        doc.setdefault("name", path.stem)
+    doc = source.to_dict() if isinstance(source, Scenario) else read_document(source)
     return from_dict(_merged(doc, keys), list(overrides))
 
 

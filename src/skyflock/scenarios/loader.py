@@ -79,6 +79,11 @@ def load(source: str | Path, overrides: Iterable[str] | str = (),
     "distributed", see ``scenarios.unused``): also refuse keys that would do nothing there."""
     if isinstance(overrides, str):  # one override, not its characters
         overrides = [overrides]
+    return from_dict(read_document(source), overrides, mode)
+
+
+def read_document(source: str | Path) -> dict[str, Any]:
+    """The parsed TOML of a scenario (name or path), named after its file unless it says."""
     path = resolve(source)
     try:
         doc = tomllib.loads(path.read_text(encoding="utf-8"))
@@ -87,7 +92,7 @@ def load(source: str | Path, overrides: Iterable[str] | str = (),
     except (OSError, UnicodeDecodeError) as exc:
         raise ScenarioError(f"{path.name}: cannot be read ({exc})") from None
     doc.setdefault("name", path.stem)
-    return from_dict(doc, overrides, mode)
+    return doc
 
 
 def parse_override(item: str) -> tuple[str, Any]:
