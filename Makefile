@@ -74,8 +74,14 @@ ros2-setup:
 PARALLEL := -m 'parallel and not serial'
 SERIAL   := -m 'not parallel or serial'
 
-test: setup lint interop-deps netlab-deps ros2-setup
-	$(BIN)/python -m pytest $(PARALLEL) -n 2 $(PYTEST_ARGS)
+# The first run compiles the built-in loops into Numba's cache (about 1.5 min on two cores): that
+# run is started first, beside the linters and the installs, instead of inside the first test.
+test: setup
+	@$(BIN)/skyflock run paper-fig3 --set duration=0.1 --no-plots --out $(VENV)/warm-up \
+		>$(VENV)/warm-up.log 2>&1 & warm=$$!; \
+	$(MAKE) --no-print-directory lint interop-deps netlab-deps ros2-setup; rc=$$?; \
+	wait $$warm || echo "test: the warm-up run failed (see $(VENV)/warm-up.log)"; exit $$rc
+	$(BIN)/python -m pytest $(PARALLEL) -n 2 --dist worksteal $(PYTEST_ARGS)
 	$(BIN)/python -m pytest $(SERIAL) $(PYTEST_ARGS)
 	$(MAKE) --no-print-directory test-secure
 

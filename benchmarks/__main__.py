@@ -47,8 +47,9 @@ def run(quick: bool, out: Path, only: tuple[str, ...] = SECTIONS,
     raw["compiled_code_load_s"] = simbench.warm_up()
     paper_vps = None
     if "sim" in only:
-        r, x = simbench.paper_rows(quick)
+        r, s, x = simbench.paper_rows(quick)
         rows += r
+        skipped += s
         raw.update(x)
         paper_vps = x["paper_ideal"]["vehicle_steps_per_s"]
         for fn in (simbench.scaling_rows, simbench.memory_row):

@@ -18,7 +18,7 @@ from skyflock.formation.potentials import min_ring_radius
 from skyflock.scenarios import load
 from skyflock.sim.engine import simulate
 
-from .common import Row, best_of, check
+from .common import Row, Skipped, best_of, check
 from .reference import simulate_reference
 
 SIZES = (10, 100, 1_000, 10_000)
@@ -53,8 +53,9 @@ def warm_up() -> float:
     return time.perf_counter() - t
 
 
-def paper_rows(quick: bool) -> tuple[list[Row], dict]:
-    """RTF of paper-fig3, ideal and through in-process DDS (qos2, every state at 100 Hz)."""
+def paper_rows(quick: bool) -> tuple[list[Row], list[Skipped], dict]:
+    """RTF of paper-fig3, ideal and through in-process DDS (qos2, every state at 100 Hz), and
+    with a plain-Python rate law (skipped by ``quick``: compiling its loop takes ~45 s)."""
     dur = 2.0 if quick else 30.0
     rows, raw = [], {}
     wall, sim, n = _timed([f"duration={dur}"], True, 1 if quick else 3)
@@ -76,14 +77,21 @@ def paper_rows(quick: bool) -> tuple[list[Row], dict]:
     rows.append(Row("paper-fig3, in-process DDS (qos2, 100 Hz): real-time factor", drtf,
                     "x real time", "reference path (NumPy), same DDS", rdsim / rdwall, ">= 20",
                     check(drtf, ">=", 20.0)))
-    rows.append(_python_law_row(dur, quick, raw, rtf))
-    return rows, raw
+    if quick:
+        return rows, [Skipped(PYTHON_LAW_ROW, "--quick: its loop is compiled for the law at "
+                              "every run (not cached: it calls Python), ~45 s")], raw
+    rows.append(_python_law_row(dur, raw, rtf))
+    return rows, [], raw
 
 
 PYTHON_LAW = "examples.python_rates:PythonPi"  # a plain-Python rate controller
 
 
-def _python_law_row(dur: float, quick: bool, raw: dict, builtin_rtf: float) -> Row:
+PYTHON_LAW_ROW = (f"paper-fig3, ideal, plain-Python rate controller ({PYTHON_LAW}): real-time "
+                  "factor")
+
+
+def _python_law_row(dur: float, raw: dict, builtin_rtf: float) -> Row:
     """The paper scenario with a plain-Python rate controller, called at every physics step
     of every vehicle from the compiled loop (after a warm-up run that compiles the loop)."""
     over = [f"duration={dur}", f"control.rate_controller='{PYTHON_LAW}'"]
@@ -91,8 +99,7 @@ def _python_law_row(dur: float, quick: bool, raw: dict, builtin_rtf: float) -> R
     wall, sim, _ = _timed(over, True, 1)
     raw["paper_python_rate_law"] = {"duration": sim, "wall": wall, "law": PYTHON_LAW}
     rtf = sim / wall
-    return Row(f"paper-fig3, ideal, plain-Python rate controller ({PYTHON_LAW}): real-time "
-               "factor", rtf, "x real time", "paper-fig3, ideal, built-in laws (same run)",
+    return Row(PYTHON_LAW_ROW, rtf, "x real time", "paper-fig3, ideal, built-in laws (same run)",
                builtin_rtf, ">= 10", check(rtf, ">=", 10.0))
 
 
