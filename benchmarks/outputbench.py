@@ -3,8 +3,8 @@ and the cost of run.mcap as a share of the run's own wall time.
 
 The table is that of a real run (paper-fig3 with 100 followers, 10 s at 100 Hz: 101,101 rows
 of 22 columns); both write it to the same folder, best of three; the files are compared
-byte for byte. run.mcap of the same run is written best of three, and its share is taken of
-the run's best of three; its baseline is
+byte for byte. run.mcap of the same run is written best of five, and its share is taken of
+the run's best of five (the machine's noise: both sides alike); its baseline is
 mcap-ros2-support's own Writer, one message per call, timed on the first odometry messages
 and scaled to the file's message count.
 """
@@ -27,8 +27,8 @@ def output_rows(quick: bool) -> tuple[list[Row], dict]:
     duration = 2.0 if quick else 10.0
     scenario = load("paper-fig3", [f"duration={duration:g}", "followers=100",
                                    "formation.radius=40", "initial.radius=55"])
-    # the run best of three as well: a share of two best-of-three times
-    res = min((run(scenario) for _ in range(3)), key=lambda r: r.wall_time)
+    # the run best of five as well: a share of two best-of-five times
+    res = min((run(scenario) for _ in range(5)), key=lambda r: r.wall_time)
     table = _table(res)
     fmt = ["%.4f" if k == 2 else "%d" if k == 1 else "%.9g" for k in KINDS]
     with tempfile.TemporaryDirectory() as d:
@@ -58,7 +58,9 @@ def mcap_share(res) -> tuple[Row, dict]:
         path = Path(d) / "run.mcap"
         t_plain, _ = best_of(lambda: write_mcap(res, path, level=None), 3)
         plain_size = path.stat().st_size
-        t, _ = best_of(lambda: write_mcap(res, path), 3)
+        fresh = [Path(d) / f"run{k}.mcap" for k in range(5)]  # as in a run: no file to replace
+        t, _ = best_of(lambda: write_mcap(res, fresh.pop()), 5)
+        path = Path(d) / "run0.mcap"
         size = path.stat().st_size
         with open(path, "rb") as f:
             stats = make_reader(f).get_summary().statistics

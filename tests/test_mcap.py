@@ -259,6 +259,29 @@ def test_packed_channel_records_are_mcaps_own(cid: int, schema: int, topic: str)
     assert channel_record(cid, schema, topic, "cdr") == b.end()
 
 
+@pytest.mark.parametrize("entries", [0, 1, 608])
+def test_packed_chunk_indexes_and_statistics_are_mcaps_own(entries: int) -> None:
+    """The Chunk Index and Statistics records packed with struct and NumPy are the bytes
+    mcap's classes write, for maps of none, one and 608 channels."""
+    from mcap.data_stream import RecordBuilder
+    from mcap.records import ChunkIndex, Statistics
+
+    from skyflock.metrics.mcap_container import chunk_index_record, statistics_record
+
+    rng = np.random.default_rng(entries)
+    m = {int(k): int(rng.integers(0, 2**63)) for k in rng.permutation(65535)[:entries] + 1}
+    c = ChunkIndex(message_start_time=3, message_end_time=2**63 + 5, chunk_start_offset=77,
+                   chunk_length=12345, message_index_offsets=m, message_index_length=999,
+                   compression="zstd", compressed_size=4321, uncompressed_size=2**40)
+    s = Statistics(message_count=61309, schema_count=5, channel_count=608, attachment_count=0,
+                   metadata_count=1, chunk_count=2, message_start_time=0,
+                   message_end_time=10**10, channel_message_counts=m)
+    for record, ours in ((c, chunk_index_record(c)), (s, statistics_record(s))):
+        b = RecordBuilder()
+        record.write(b)
+        assert ours == b.end()
+
+
 def test_vehicle_names_of_two_and_three_digits_have_the_encoders_bytes(tmp_path: Path) -> None:
     """uav_0 ... uav_100 share an odometry layout by the padding after the name: still the
     encoder's bytes, each name its own."""

@@ -13,6 +13,7 @@ mcap-ros2-support's encoder writes the same bytes (tested).
 
 from __future__ import annotations
 
+import functools
 import struct
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -76,17 +77,24 @@ class RecordLayout:
                 log_time: NDArray[np.uint64]) -> np.ndarray:
         """Records shaped like ``log_time`` [ns] (publish time the same), of ``channel``
         (broadcast against it), zero-filled but for the record header and the strings."""
-        out = np.zeros(log_time.shape, self.dtype)
-        out["opcode"] = MESSAGE_OPCODE
-        out["length"] = self.dtype.itemsize - 9  # the record's length after opcode and length
+        n = int(np.prod(log_time.shape))
+        out = np.tile(self._template, n).view(self.dtype).reshape(log_time.shape)
         out["channel"] = channel
         out["log_time"] = log_time
         out["publish_time"] = log_time
-        out["encapsulation"] = CDR_LE
-        for name, data in self.texts.items():
-            out[f"{name}_length"] = len(data)
-            out[name] = data
         return out
+
+    @functools.cached_property
+    def _template(self) -> NDArray[np.uint8]:
+        """The bytes of one record: zero but for the record header and the strings."""
+        one = np.zeros(1, self.dtype)
+        one["opcode"] = MESSAGE_OPCODE
+        one["length"] = self.dtype.itemsize - 9  # the record's length after opcode and length
+        one["encapsulation"] = CDR_LE
+        for name, data in self.texts.items():
+            one[f"{name}_length"] = len(data)
+            one[name] = data
+        return one.view(np.uint8)
 
 
 def place(fields: Sequence[Field], at: int, origin: int,
@@ -133,11 +141,16 @@ class StructLayout:
 
     def items(self, n: int) -> np.ndarray:
         """``n`` structs, zero but for the strings."""
-        out = np.zeros(n, self.dtype)
+        return np.tile(self._template, n).view(self.dtype)
+
+    @functools.cached_property
+    def _template(self) -> NDArray[np.uint8]:
+        """The bytes of one struct: zero but for the strings."""
+        one = np.zeros(1, self.dtype)
         for name, data in self.texts.items():
-            out[f"{name}_length"] = len(data)
-            out[name] = data
-        return out
+            one[f"{name}_length"] = len(data)
+            one[name] = data
+        return one.view(np.uint8)
 
 
 def _align(at: int, origin: int, size: int) -> int:

@@ -5,21 +5,24 @@ run's half a million messages would cost seconds). Here a chunk arrives whole, a
 bytes of its Message records per channel (``cdr_layout`` builds them as arrays), and its
 Message Index records are built from arrays too. Channel records (one per topic: six hundred
 for a 100-follower run, each written twice, in the data and in the summary) are packed once
-with ``struct``, the spec's layout (mcap's class writing itself costs about 20 us each).
-Every other record (Header, Schema, Chunk, Chunk Index, Statistics, Metadata, Summary
-Offset, Footer) is mcap's own record class writing itself, in the order and with the
-summary that mcap's ``Writer`` gives a file; mcap's reader reads it back (tested, CRCs
-checked). Chunks are compressed by zstd on every core (its own worker threads).
+with ``struct``, the spec's layout (mcap's class writing itself costs about 20 us each), and
+so are the Chunk Index and Statistics records, whose maps have an entry per channel (the
+same bytes as mcap's classes write, tested). Every other record (Header, Schema, Chunk,
+Metadata, Summary Offset, Footer) is mcap's own record class writing itself, in the order
+and with the summary that mcap's ``Writer`` gives a file; mcap's reader reads it back
+(tested, CRCs checked). Chunks are compressed by zstd on every core (its own worker
+threads), each part as it is built.
 """
 
 from __future__ import annotations
 
 import struct
 import zlib
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
-from typing import BinaryIO
+from typing import Any, BinaryIO
 
 import numpy as np
 import zstandard
@@ -80,12 +83,14 @@ class Part:
     @classmethod
     def of_messages(cls, channel: int, log_time: Sequence[int], payloads: Sequence[bytes]) -> Part:
         """From CDR payloads of one channel (one per log time [ns])."""
-        blobs = [struct.pack("<BQHIQQ", MESSAGE_OPCODE, RECORD_HEADER - 9 + len(p), channel, 0,
-                             t, t) + p for t, p in zip(log_time, payloads, strict=True)]
-        lengths = np.array([len(b) for b in blobs], np.int64)
+        pieces: list[bytes] = []
+        for t, p in zip(log_time, payloads, strict=True):  # each record's header, its payload
+            pieces += [struct.pack("<BQHIQQ", MESSAGE_OPCODE, RECORD_HEADER - 9 + len(p), channel,
+                                   0, t, t), p]
+        lengths = np.array([RECORD_HEADER + len(p) for p in payloads], np.int64)
         offsets = np.concatenate(([0], np.cumsum(lengths)[:-1])).astype(np.int64)
         return cls(np.array([channel], np.uint16),
-                   np.asarray(log_time, np.uint64).reshape(-1, 1), b"".join(blobs),
+                   np.asarray(log_time, np.uint64).reshape(-1, 1), b"".join(pieces),
                    offsets.reshape(-1, 1))
 
     def count(self) -> NDArray[np.int64]:
@@ -141,6 +146,34 @@ def _index_dtype(entries: int) -> np.dtype:
                      "offsets": [0, 1, 9, 11, 15], "itemsize": 15 + 16 * entries})
 
 
+def _pairs(m: dict[int, int]) -> bytes:
+    """A map of uint16 to uint64 as MCAP writes it: its byte length, then the pairs."""
+    pairs = np.array(list(m.items()), np.uint64).reshape(-1, 2)
+    packed = np.empty(len(pairs), np.dtype([("k", "<u2"), ("v", "<u8")]))  # 10 bytes each
+    packed["k"], packed["v"] = pairs[:, 0], pairs[:, 1]
+    return struct.pack("<I", packed.nbytes) + packed.tobytes()
+
+
+def chunk_index_record(c: ChunkIndex) -> bytes:
+    """``c`` as mcap's ``ChunkIndex.write`` gives it (a call per map entry there)."""
+    comp = c.compression.encode()
+    body = b"".join([
+        struct.pack("<QQQQ", c.message_start_time, c.message_end_time, c.chunk_start_offset,
+                    c.chunk_length), _pairs(c.message_index_offsets),
+        struct.pack(f"<QI{len(comp)}sQQ", c.message_index_length, len(comp), comp,
+                    c.compressed_size, c.uncompressed_size)])
+    return struct.pack("<BQ", Opcode.CHUNK_INDEX, len(body)) + body
+
+
+def statistics_record(s: Statistics) -> bytes:
+    """``s`` as mcap's ``Statistics.write`` gives it."""
+    body = struct.pack("<QHIIIIQQ", s.message_count, s.schema_count, s.channel_count,
+                       s.attachment_count, s.metadata_count, s.chunk_count,
+                       s.message_start_time, s.message_end_time) + _pairs(
+                           s.channel_message_counts)
+    return struct.pack("<BQ", Opcode.STATISTICS, len(body)) + body
+
+
 class McapFile:
     """Writes ``path``: schemas and channels first, then chunks, then the summary."""
 
@@ -176,33 +209,45 @@ class McapFile:
         return s.id
 
     def channel(self, topic: str, schema_id: int) -> int:
-        cid = len(self.channels) + 1
-        record = channel_record(cid, schema_id, topic, MessageEncoding.CDR)
-        self.channels.append(record)
-        self.counts[cid] = 0
-        self._f.write(record)
-        return cid
+        return int(self.channel_array([topic], schema_id)[0])
+
+    def channel_array(self, topics: Sequence[str], schema_id: int) -> NDArray[np.uint16]:
+        """A channel of ``schema_id`` for each of ``topics``, written at once: their ids."""
+        first = len(self.channels) + 1
+        records = [channel_record(cid, schema_id, t, MessageEncoding.CDR)
+                   for cid, t in enumerate(topics, first)]
+        self.channels += records
+        self.counts.update(dict.fromkeys(range(first, first + len(records)), 0))
+        self._f.write(b"".join(records))
+        return np.arange(first, first + len(records), dtype=np.uint16)
 
     def metadata(self, name: str, values: dict[str, str]) -> None:
         offset = self._f.tell()
         length = self._write(Metadata(name=name, metadata=values))
         self.metadata_indexes.append(MetadataIndex(offset=offset, length=length, name=name))
 
-    def chunk(self, parts: Sequence[Part]) -> None:
+    def chunk(self, parts: Iterable[Part]) -> None:
         """One chunk of every part's records (each channel in one part only), with a Message
-        Index per channel."""
-        parts = [p for p in parts if len(p.data)]
-        if not parts:
+        Index per channel. Each part is handed to zstd as it comes (its threads compress it
+        while the next is built): the parts are never joined uncompressed."""
+        z = None if self._zstd is None else self._zstd.compressobj()
+        kept: list[Part] = []
+        pieces: list[Any] = []
+        with ThreadPoolExecutor(1) as pool:
+            for p in parts:
+                if len(p.data):
+                    kept.append(p)
+                    pieces.append(p.data if z is None else pool.submit(z.compress, p.data))
+            if z is not None:
+                pieces = [f.result() for f in pieces]
+        if not kept:
             return
+        parts = kept
         sizes = [len(p.data) for p in parts]
         size, starts = sum(sizes), np.cumsum([0, *sizes[:-1]]).tolist()
         t0 = min(int(p.times().min()) for p in parts)
         t1 = max(int(p.times().max()) for p in parts)
-        if self._zstd is None:
-            packed = b"".join(p.data for p in parts)
-        else:  # one frame fed part by part: the parts are never joined uncompressed
-            z = self._zstd.compressobj(size=size)
-            packed = b"".join([*(z.compress(p.data) for p in parts), z.flush()])
+        packed = b"".join(pieces if z is None else [*pieces, z.flush()])
         chunk_start = self._f.tell()
         # the Chunk record: mcap's class writes it without its data, the data follows uncopied;
         # no CRC (0: none), the zstd frame carries its own checksum
@@ -247,7 +292,8 @@ class McapFile:
                            channel_message_counts={c: n for c, n in self.counts.items() if n})
         groups: list[tuple[int, Sequence[McapRecord | bytes]]] = [
             (Opcode.SCHEMA, self.schemas), (Opcode.CHANNEL, self.channels),
-            (Opcode.STATISTICS, [stats]), (Opcode.CHUNK_INDEX, self.chunk_indexes),
+            (Opcode.STATISTICS, [statistics_record(stats)]),
+            (Opcode.CHUNK_INDEX, [chunk_index_record(c) for c in self.chunk_indexes]),
             (Opcode.METADATA_INDEX, self.metadata_indexes)]
         for opcode, records in groups:
             start = b.count

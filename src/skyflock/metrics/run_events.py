@@ -66,8 +66,10 @@ def events(res: Result, clock: Stamps) -> list[Event]:
                  f"scenario {s.name}: {s.vehicles} vehicles (leader uav_0), "
                  f"record rate {s.output.record_rate:g} Hz")] if len(clock.row) else []
     modes = res.modes if res.agents is None else res.agents.modes  # a launch's: uncut
+    changed = (modes[1:] != modes[:-1]).any(axis=0)  # the vehicles with a mode change
     for k in range(res.states.shape[1]):
-        out += _mode_events(modes[:, k], k, clock)
+        if changed[k]:
+            out += _mode_events(modes[:, k], k, clock)
         if res.agents is not None and k:
             out += _leader_events(res.agents.leader_id[:, k], k, clock)
     out += _action_events(res)

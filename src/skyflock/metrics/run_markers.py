@@ -86,40 +86,54 @@ def marker_format(ns_bytes: int, points: int, start: int) -> tuple[struct.Struct
 class MarkerMaker:
     """The MarkerArray of each sample of ``res``, CDR-encoded."""
 
-    def __init__(self, res: Result, period: float) -> None:
+    def __init__(self, res: Result, every: int, record_rate: float) -> None:
+        """Markers at every ``every``-th record of ``res`` (recorded at ``record_rate`` [Hz])."""
         self.res = res
-        life = LIFETIME_PERIODS * period
+        self.every = every
+        life = LIFETIME_PERIODS * every / record_rate
         self.lifetime = (int(life), round((life % 1.0) * 1e9))
         f = res.scenario.formation
         self.shape = formation_drawn(f.law, f.plane)
         self.ring = ring_points((0.0, 0.0, 0.0), f.radius)  # moved onto the leader each time
 
-    def encode(self, i: int, time_ns: int) -> bytes:
-        """The CDR bytes of sample ``i``'s MarkerArray, stamped ``time_ns``."""
-        stamp = (int(time_ns) // 10**9, int(time_ns) % 10**9)
-        alive = np.isfinite(self.res.states[i, :, 0])
-        ids = np.flatnonzero(alive)
-        formation = self.shape != "none" and bool(alive[0])
-        spheres = self._spheres(i, ids, stamp)
-        if not formation and len(ids):  # the last marker: no padding after it
-            spheres = spheres[:len(spheres) - SPHERES.dtype.itemsize + SPHERES.end - 4]
-        parts = [CDR_LE, struct.pack("<I", len(ids) + formation), spheres]
-        if formation:
-            at = 4 + len(ids) * SPHERES.dtype.itemsize
-            parts.append(self._formation(stamp, self.res.states[i, 0, 0:3].tolist(), at))
-        return b"".join(parts)
+    def encode(self, samples: Sequence[int], times_ns: Sequence[int]) -> list[bytes]:
+        """The CDR bytes of each sample's MarkerArray, stamped with its time [ns]: the spheres
+        of every sample filled as one array, then cut per message."""
+        rows = np.asarray(samples, np.int64)
+        alive = np.isfinite(self.res.states[rows, :, 0])
+        # the spheres' bytes, padding included (selecting the structs themselves would copy
+        # their fields only and leave the padding between them undefined)
+        spheres = self._spheres(rows, np.asarray(times_ns, np.uint64).reshape(-1, 1)).view(
+            np.uint8).reshape(*alive.shape, SPHERES.dtype.itemsize)
+        out = []
+        for j, t in enumerate(times_ns):
+            ids = np.flatnonzero(alive[j])
+            formation = self.shape != "none" and bool(alive[j, 0])
+            mine = (spheres[j] if len(ids) == alive.shape[1] else spheres[j, ids]).tobytes()
+            if not formation and len(ids):  # the last marker: no padding after it
+                mine = mine[:len(mine) - SPHERES.dtype.itemsize + SPHERES.end - 4]
+            parts = [CDR_LE, struct.pack("<I", len(ids) + formation), mine]
+            if formation:
+                at = 4 + len(ids) * SPHERES.dtype.itemsize
+                stamp = (int(t) // 10**9, int(t) % 10**9)
+                leader = self.res.states[rows[j], 0, 0:3].tolist()
+                parts.append(self._formation(stamp, leader, at))
+            out.append(b"".join(parts))
+        return out
 
-    def _spheres(self, i: int, ids: NDArray[np.int64], stamp: tuple[int, int]) -> bytes:
-        """The spheres of vehicles ``ids`` at sample ``i``, as one array's bytes."""
-        m = SPHERES.items(len(ids))
-        m["sec"], m["nanosec"] = stamp
-        m["id"], m["type"] = ids, SPHERE
-        m["position"] = self.res.states[i, ids, 0:3]
+    def _spheres(self, rows: NDArray[np.int64], t: NDArray[np.uint64]) -> np.ndarray:
+        """(samples, vehicles) spheres of every vehicle at the samples ``rows``, stamped ``t``
+        (samples, 1) [ns]."""
+        n = self.res.states.shape[1]
+        m = SPHERES.items(len(rows) * n).reshape(len(rows), n)
+        m["sec"], m["nanosec"] = t // 10**9, t % 10**9
+        m["id"], m["type"] = np.arange(n), SPHERE
+        m["position"] = self.res.states[rows, :, 0:3]
         m["orientation"] = IDENTITY  # a sphere: as the bridge's, no attitude
         m["scale"] = VEHICLE_DIAMETER
-        m["color"] = mode_colours(self.res.modes[i, ids])
+        m["color"] = mode_colours(self.res.modes[rows])
         m["life_sec"], m["life_nanosec"] = self.lifetime
-        return m.tobytes()
+        return m
 
     # long: a Marker's fields, each its own argument
     def _marker(self, stamp: tuple[int, int], ns: bytes, mid: int, kind: int,

@@ -39,12 +39,12 @@ from ..version import __version__
 from .cdr_layout import FLOAT64, odometry_layout, pose_stamped_layout, set_stamp
 from .mcap_container import McapFile, Part
 from .ros_schemas import schema_text
-from .run_events import events
+from .run_events import Event, events
 from .run_markers import MarkerMaker
 
 MARKER_RATE = 10.0  # [Hz] of /skyflock/markers (at most the record rate)
 CHUNK_BYTES = 16 * 2**20  # uncompressed bytes of a chunk, about
-ZSTD_LEVEL = 1  # the chunks' compression: as small as level 3 here, twice as fast
+ZSTD_LEVEL = -3  # the chunks' compression (one of zstd's fast levels): 3 % larger than level 1, faster
 ROOT = f"/{NAMESPACE}"
 
 
@@ -88,15 +88,15 @@ class Channels:
         n = res.states.shape[1]
         names = [vehicle_name(k) for k in range(n)]
         frames = [body_frame(k) for k in range(n)]
-        self.odom = np.array([f.channel(f"{ROOT}/{b}/odom", odom) for b in names], np.uint16)
-        self.pose = np.array([f.channel(f"{ROOT}/{b}/pose", pose) for b in names], np.uint16)
+        self.odom = f.channel_array([f"{ROOT}/{b}/odom" for b in names], odom)
+        self.pose = f.channel_array([f"{ROOT}/{b}/pose" for b in names], pose)
         # metric -> (the vehicles that have it, their channels)
         self.series: dict[str, tuple[NDArray[np.int64], NDArray[np.uint16]]] = {}
         followers = ["radius_error"] + (["leader_sample_age"] if has_leader_age(res) else [])
         for m in ("prediction_error", "lyapunov_v", *followers, *energy_names(res)):
             who = np.arange(1 if m in followers else 0, n)
-            self.series[m] = (who, np.array([f.channel(f"{ROOT}/{names[k]}/{m}", num)
-                                             for k in who], np.uint16))
+            self.series[m] = (who, f.channel_array([f"{ROOT}/{names[k]}/{m}" for k in who],
+                                                   num))
         self.separation = f.channel(f"{ROOT}/separation", num)
         self.reference = f.channel(f"{ROOT}/reference", pose)
         self.markers = f.channel(f"{ROOT}/markers", ids[self.TYPES[3]])
@@ -160,24 +160,43 @@ def write_mcap(res: Result, path: Path, level: int | None = ZSTD_LEVEL) -> None:
                             "mcap_rate_hz": f"{o.record_rate / o.mcap_every():g}"})
     every = o.mcap_every()  # records from one per-vehicle message to the next
     rows = np.arange(0, res.samples, every)
-    views = Views(res, rows)
     marker_every = max(every, round(o.record_rate / MARKER_RATE))
-    markers = MarkerMaker(res, marker_every / o.record_rate)
-    log = events(res, clock)
+    src = Sources(res, ch, clock, Views(res, rows), MarkerMaker(res, marker_every, o.record_rate),
+                  events(res, clock))
     for j0, j1 in blocks(len(rows), res.states.shape[1]):
         # its records; the last block: the events past the Result's end too
         a, b = j0 * every, len(clock.row) if j1 == len(rows) else j1 * every
-        parts = list(_vehicle_parts(ch, clock.vehicle[rows[j0:j1]], views, j0, j1))
-        parts += _swarm_parts(res, ch, clock, rows[j0:j1])
-        marked = range(-(-a // marker_every) * marker_every, min(b, res.samples), marker_every)
-        parts.append(Part.of_messages(ch.markers, [int(clock.row[i]) for i in marked],
-                                      [markers.encode(i, clock.row[i]) for i in marked]))
-        mine = [e for e in log if a <= e.sample < b]
-        parts.append(Part.of_messages(ch.rosout, [e.time for e in mine],
-                                      [e.cdr() for e in mine]))
-        f.chunk(parts)
+        f.chunk(_block_parts(src, rows, j0, j1, a, b))
     f.finish()
     os.replace(tmp, path)
+
+
+@dataclass(frozen=True)
+class Sources:
+    """What the chunks of one file are built from."""
+
+    res: Result
+    channels: Channels
+    clock: Clock
+    views: Views
+    markers: MarkerMaker
+    log: list[Event]  # the /rosout entries
+
+
+def _block_parts(src: Sources, rows: NDArray[np.int64], j0: int, j1: int, a: int,
+                 b: int) -> Iterator[Part]:
+    """The parts of one chunk, built one after the other as the chunk takes them: the
+    written rows ``rows[j0:j1]`` of every vehicle, and the markers and events of the records
+    ``a..b``."""
+    res, ch, clock = src.res, src.channels, src.clock
+    yield from _vehicle_parts(ch, clock.vehicle[rows[j0:j1]], src.views, j0, j1)
+    yield from _swarm_parts(res, ch, clock, rows[j0:j1])
+    every = src.markers.every
+    marked = range(-(-a // every) * every, min(b, res.samples), every)
+    stamps = [int(clock.row[i]) for i in marked]
+    yield Part.of_messages(ch.markers, stamps, src.markers.encode(marked, stamps))
+    mine = [e for e in src.log if a <= e.sample < b]
+    yield Part.of_messages(ch.rosout, [e.time for e in mine], [e.cdr() for e in mine])
 
 
 def blocks(rows: int, n: int) -> Iterator[tuple[int, int]]:
