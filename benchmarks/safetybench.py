@@ -19,7 +19,7 @@ CASES = (
     ("paper-fig7 (3 followers, ideal transport)", ["compare=[]", "transport=ideal"]),
     ("100 followers in 3D (ideal transport)",
      ["followers=100", "formation.plane=3d", "formation.radius=6", "initial.radius=50",
-      "initial.jitter=0.3", "output.record_rate=10"]),
+      "initial.jitter=0.3", "output.record_rate=10", "leader.start=[0.0, 0.0, 10.0]"]),
 )
 
 
