@@ -25,7 +25,7 @@ def test_digest_changes_with_a_law_and_not_with_other_code(tmp_path: Path) -> No
     pkg = _copy_package(tmp_path)
     before = jit.source_digest(pkg)
     assert before == jit.source_digest(Path(jit.__file__).resolve().parent)
-    cli = pkg / "cli.py"
+    cli = pkg / "cli" / "main.py"
     cli.write_text(cli.read_text() + "\n# a comment\n")
     assert jit.source_digest(pkg) == before
     law = pkg / "control" / "l1.py"

@@ -44,7 +44,7 @@ from .run_markers import MarkerMaker
 
 MARKER_RATE = 10.0  # [Hz] of /skyflock/markers (at most the record rate)
 CHUNK_BYTES = 16 * 2**20  # uncompressed bytes of a chunk, about
-ZSTD_LEVEL = -3  # the chunks' compression (one of zstd's fast levels): 3 % larger than level 1, faster
+ZSTD_LEVEL = -3  # the chunks' compression, a fast level: 3 % larger than level 1, faster
 ROOT = f"/{NAMESPACE}"
 
 
