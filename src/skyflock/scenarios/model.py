@@ -63,7 +63,7 @@ class LeaderParams:
 class InitialParams:
     layout: str = "ring"  # ring | random
     # distance of the followers from the leader at t = 0 [m]; unset in a scenario: 6, or the
-    # smallest start that fits the swarm 1.2 L apart (scenarios.loader.fit_start)
+    # smallest start that fits the swarm 1.2 L apart (scenarios.start.fit_start)
     radius: float = 6.0
     jitter: float = 0.3  # random offset of each start point (seeded) [m]
 
