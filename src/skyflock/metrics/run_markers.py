@@ -19,6 +19,7 @@ from __future__ import annotations
 import struct
 from collections.abc import Sequence
 from functools import cache
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -83,6 +84,15 @@ def marker_format(ns_bytes: int, points: int, start: int) -> tuple[struct.Struct
     return struct.Struct(fmt), end
 
 
+class Look(NamedTuple):
+    """What a marker looks like: its type, position [m], scale [m] and colour (RGBA)."""
+
+    kind: int
+    position: Sequence[float]
+    scale: Sequence[float]
+    colour: Sequence[float]
+
+
 class MarkerMaker:
     """The MarkerArray of each sample of ``res``, CDR-encoded."""
 
@@ -135,24 +145,23 @@ class MarkerMaker:
         m["life_sec"], m["life_nanosec"] = self.lifetime
         return m
 
-    # long: a Marker's fields, each its own argument
-    def _marker(self, stamp: tuple[int, int], ns: bytes, mid: int, kind: int,
-                p: Sequence[float], q: Sequence[float], scale: Sequence[float],
-                colour: Sequence[float], points: Sequence[float], at: int) -> tuple[bytes, int]:
-        fmt, end = marker_format(len(ns) + 1, len(points) // 3, at)
+    def _marker(self, stamp: tuple[int, int], look: Look, points: Sequence[float],
+                at: int) -> bytes:
+        """The formation's Marker (namespace ``ring``, id 0, unrotated) at offset ``at``."""
+        ns = RING_NS.encode()
+        fmt, _ = marker_format(len(ns) + 1, len(points) // 3, at)
         frame = WORLD_FRAME.encode()
-        data = fmt.pack(*stamp, len(frame) + 1, frame, len(ns) + 1, ns, mid, kind, 0, *p, *q,
-                        *scale, *colour, *self.lifetime, 0, len(points) // 3, *points,
-                        *_TAIL_VALUES)
-        return data, end
+        return fmt.pack(*stamp, len(frame) + 1, frame, len(ns) + 1, ns, 0, look.kind, 0,
+                        *look.position, *IDENTITY, *look.scale, *look.colour, *self.lifetime, 0,
+                        len(points) // 3, *points, *_TAIL_VALUES)
 
     def _formation(self, stamp: tuple[int, int], leader: Sequence[float], at: int) -> bytes:
         f = self.res.scenario.formation
         if self.shape == "ring":
             centre = (leader[0], leader[1], leader[2] + f.altitude_offset)
             points = (self.ring + centre).ravel().tolist()
-            return self._marker(stamp, RING_NS.encode(), 0, LINE_STRIP, (0.0, 0.0, 0.0),
-                                IDENTITY, (RING_WIDTH, 0.0, 0.0), RING_COLOUR, points, at)[0]
+            look = Look(LINE_STRIP, (0.0, 0.0, 0.0), (RING_WIDTH, 0.0, 0.0), RING_COLOUR)
+            return self._marker(stamp, look, points, at)
         d = (2.0 * f.radius,) * 3
-        return self._marker(stamp, RING_NS.encode(), 0, SPHERE, leader, IDENTITY, d,
-                            (*RING_COLOUR[:3], BALL_ALPHA), (), at)[0]
+        return self._marker(stamp, Look(SPHERE, leader, d, (*RING_COLOUR[:3], BALL_ALPHA)), (),
+                            at)
