@@ -129,19 +129,30 @@ def _warm(s: Scenario) -> None:
                           np.zeros(s.vehicles))
 
 
-# long: the options of one agent's command line
-def agent_command(source: str, overrides: Sequence[str], vid: int, tag: str,
-                  start_at: float | None,
-                  out: Path, interface: str, peers: Sequence[str] | None = None,
-                  join: bool = False) -> list[str]:
-    cmd = [sys.executable, "-m", "skyflock", "agent", source, "--id", str(vid), "--tag", tag,
-           "--out", str(out), "--interface", interface]
+@dataclass(frozen=True)
+class AgentLine:
+    """What every agent of a launch is started with: the scenario as the user named it, the
+    overrides, the swarm's discovery tag and the agents' folder."""
+
+    source: str
+    overrides: Sequence[str]
+    tag: str
+    out: Path
+
+
+def agent_command(line: AgentLine, vid: int, start_at: float | None, interface: str,
+                  peers: Sequence[str] | None = None, join: bool = False) -> list[str]:
+    """``skyflock agent`` for vehicle ``vid``: at ``start_at`` (UNIX time; None: when the
+    launcher says), on ``interface`` with these discovery ``peers``, ``join``-ing a running
+    swarm."""
+    cmd = [sys.executable, "-m", "skyflock", "agent", line.source, "--id", str(vid), "--tag",
+           line.tag, "--out", str(line.out), "--interface", interface]
     cmd += ["--start-at", f"{start_at:.6f}"] if start_at is not None else ["--start-when-ready"]
     if peers is not None:
         cmd += ["--peers", ",".join(peers)]
     if join:
         cmd.append("--join")
-    for o in overrides:
+    for o in line.overrides:
         cmd += ["--set", o]
     return cmd
 
@@ -176,13 +187,13 @@ def launch(s: Scenario, source: str, overrides: Sequence[str], out: Path,
     def start(vid: int, join: bool = False) -> None:
         log = open(agents_dir / f"vehicle-{vid}.log", "a")  # noqa: SIM115 (closed below)
         logs.append(log)
+        line = AgentLine(source, overrides, tag, agents_dir)
         if lab is None:
-            cmd = agent_command(source, overrides, vid, tag, start_at, agents_dir, interface,
-                                join=join)
+            cmd = agent_command(line, vid, start_at, interface, join=join)
         else:
             h = lab.hosts[vid]
-            cmd = [*h.prefix(), *agent_command(source, overrides, vid, tag, start_at, agents_dir,
-                                                h.interface, lab.peers(vid), join)]
+            cmd = [*h.prefix(), *agent_command(line, vid, start_at, h.interface, lab.peers(vid),
+                                               join)]
         procs[vid] = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT,
                                       stdin=subprocess.DEVNULL)
         history.append(procs[vid])
