@@ -222,3 +222,30 @@ def test_a_user_formation_law_is_filtered_too() -> None:
     assert none["min_follower_separation"] < 0.9 * 2.0
     assert cbf["min_follower_separation"] >= 1.9 - 0.01 and cbf["converged"]
     assert cbf["safety"]["qp_residual_max"] <= TOL and cbf["safety"]["conflicts"] == 0
+
+
+def test_peers_and_leader_are_moved_on_by_their_age() -> None:
+    """The agents' filter takes each peer where it is at the receiver's tick: its state moved
+    on at its velocity by its age (back for a negative one), an unknown velocity not at all,
+    an age beyond MOVE_ON_MAX by MOVE_ON_MAX; the leader at its acceleration too."""
+    from skyflock.sim.outer_loop import MOVE_ON_MAX, moved_on
+
+    others = np.full((1, 4, 6), np.nan)
+    others[0, 0] = (1.0, 2.0, 3.0, 1.0, -2.0, 0.5)
+    others[0, 1] = (0.0, 0.0, 0.0, 1.0, 0.0, 0.0)
+    others[0, 2, 0:3] = (5.0, 5.0, 5.0)  # velocity unknown
+    age = np.array([[0.1, -0.05, 0.3, 2.0]])
+    leader = (np.array([[0.0, 0.0, 5.0]]), np.array([[1.0, 0.0, 0.0]]),
+              np.array([[0.0, 2.0, 0.0]]))
+    out, (lp, lv, la) = moved_on(others, age, leader, np.array([0.5]))
+    np.testing.assert_allclose(out[0, 0], (1.1, 1.8, 3.05, 1.0, -2.0, 0.5), rtol=0, atol=1e-15)
+    np.testing.assert_allclose(out[0, 1, 0:3], (-0.05, 0.0, 0.0), rtol=0, atol=1e-15)
+    np.testing.assert_array_equal(out[0, 2, 0:3], (5.0, 5.0, 5.0))
+    assert np.isnan(out[0, 3]).all()  # never heard: stays unknown
+    np.testing.assert_allclose(lp[0], (0.5, 0.25, 5.0), rtol=0, atol=1e-15)
+    np.testing.assert_allclose(lv[0], (1.0, 1.0, 0.0), rtol=0, atol=1e-15)
+    np.testing.assert_array_equal(la, leader[2])
+    far = others.copy()
+    far[0, 3] = (0.0, 0.0, 0.0, 1.0, 0.0, 0.0)
+    out, _ = moved_on(far, age, leader, None)
+    assert out[0, 3, 0] == MOVE_ON_MAX  # 2 s old: moved on by MOVE_ON_MAX only

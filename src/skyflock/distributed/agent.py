@@ -225,11 +225,11 @@ class Agent:
             t = k * tick
             self.tick_wall = now
             c0 = clock()
-            self._publish(now)
+            self._publish(due)
             if self.ros2 is not None and k % self.ros2_every == 0:
                 self.ros2.publish(now, [self.vid], self.state, [int(self.mode)])
             c1 = clock()
-            view = self._receive(now)
+            view = self._receive(now, due)
             if self.leader_link is not None:
                 self._take_role(t, self.leader_link.should_lead(now, self.leading))
             c2 = clock()
@@ -314,14 +314,16 @@ class Agent:
                 return
             time.sleep(min(dt, 0.05))
 
-    def _publish(self, now: float) -> None:
+    def _publish(self, due: float) -> None:
+        """This tick's state, stamped with the tick's time on the swarm's clock (``due``, when
+        it was due; later if this process runs behind): the time the state is of."""
         known = self.inner.seen(self.state)  # the estimate, with [sensors]
         st = known[0].tolist()
         sample = encode_vehicle_state(  # = VehicleState(...) serialized, without the Python walk
-            self.vid, self.seq + 1, now, st[0:3], st[3:6], self.a_des[0].tolist(), st[6:9],
+            self.vid, self.seq + 1, due, st[0:3], st[3:6], self.a_des[0].tolist(), st[6:9],
             st[9:12], 0 if self.leading else 1, int(self.mode))
         if self.leader_link is not None and not self.leader_link.publish(
-                now, known, self.a_des, self.leading, int(self.mode)):
+                due, known, self.a_des, self.leading, int(self.mode)):
             self.write_timeouts += 1
         try:
             write_vehicle_state(self.ep.writer, sample)
@@ -335,7 +337,7 @@ class Agent:
         self.seq += 1  # sequence numbers count samples DDS accepted: a gap is a loss
         self.sent += 1
 
-    def _receive(self, now: float) -> SwarmView | None:
+    def _receive(self, now: float, due: float) -> SwarmView | None:
         for ev in self.ep.drain_events():
             if ev.kind == "incompatible_qos" and not self.events[ev.kind]:
                 print(f"vehicle {self.vid}: warning: a writer offers QoS incompatible with this "
@@ -382,6 +384,7 @@ class Agent:
             leader_acceleration=leader[None, 6:9], leader_age=np.array([age]),
             leader_fresh=np.array([age < 1.0 / self.s.control.outer_rate]),
             peer_position=peers[None], peer_velocity=self.known[None, 1:, 3:6],
+            peer_age=(due - self.known_stamp[None, 1:]), filter_age=np.array([due - stamp]),
         )
 
     def _take_role(self, t: float, lead: bool) -> None:

@@ -9,6 +9,7 @@ agent flying one vehicle).
 
 from __future__ import annotations
 
+import math
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -219,11 +220,55 @@ def follower_acceleration_of(p: OuterParams, fstate: Array, view: SwarmView,
                                     first_id, leader, rep, (guard.lost, guard.hold_pos), a_des)
     if p.safety.enabled:
         sb = safety or SafetyBuffers(f)
-        near_per_receiver(pos, peer_states(peers, view.peer_velocity, f), p.safety.kdim,
-                          p.safety.reach, sb.near, sb.count)
+        others = peer_states(peers, view.peer_velocity, f)
+        if view.peer_age is not None:  # the peers and the leader where they are at this tick
+            others, leader = moved_on(others, view.peer_age, leader, view.filter_age)
+        near_per_receiver(pos, others, p.safety.kdim, p.safety.reach, sb.near, sb.count)
         filter_commands(p.safety, state, (sb.near, sb.count), leader, guard.lost, sb.rows,
                         a_des, sb.stats)
     return a_des[1:]
+
+
+MOVE_ON_MAX = 1.0  # [s] a state older than this is moved on by this much only (a silent peer)
+
+
+def moved_on(others: Array, age: Array, leader: tuple[Array, Array, Array],
+             leader_age: Array | None) -> tuple[Array, tuple[Array, Array, Array]]:
+    """Peer states ``others`` (F, P, 6) moved on at their velocity by their ``age`` (F, P) or
+    (P,) [s], and the leader's (position, velocity, acceleration) by ``leader_age`` (F,) at
+    its acceleration: where each is at the receiver's tick, for the separation filter (an
+    unknown velocity moves nothing; ages beyond MOVE_ON_MAX count as MOVE_ON_MAX)."""
+    out = others.copy()
+    _move_peers(out, np.ascontiguousarray(np.broadcast_to(age, others.shape[:2]), dtype=float))
+    if leader_age is None:
+        return out, leader
+    pos, vel, acc = (np.array(x, dtype=float) for x in leader)
+    _move_leader(pos, vel, acc, np.ascontiguousarray(leader_age, dtype=float))
+    return out, (pos, vel, acc)
+
+
+@njit(cache=True)
+def _move_peers(others, age):
+    for i in range(others.shape[0]):
+        for j in range(others.shape[1]):
+            dt = min(max(age[i, j], -MOVE_ON_MAX), MOVE_ON_MAX)
+            for a in range(3):
+                v = others[i, j, 3 + a]
+                if math.isfinite(v) and math.isfinite(dt):
+                    others[i, j, a] += v * dt
+
+
+@njit(cache=True)
+def _move_leader(pos, vel, acc, age):
+    for i in range(pos.shape[0]):
+        dt = min(max(age[i], -MOVE_ON_MAX), MOVE_ON_MAX)
+        if not math.isfinite(dt):
+            continue
+        for a in range(3):
+            ac = acc[i, a] if math.isfinite(acc[i, a]) else 0.0
+            v = vel[i, a] if math.isfinite(vel[i, a]) else 0.0
+            pos[i, a] += v * dt + 0.5 * ac * dt * dt
+            vel[i, a] += ac * dt
 
 
 def peer_states(peers: Array, velocity: Array | None, f: int) -> Array:
