@@ -215,7 +215,23 @@ class _Checkpoints:
         self.due = time.perf_counter() + max(self.every, 10.0 * (time.perf_counter() - c0))
 
 
-# long: the chunked run as one loop (views, references, records, statuses), each step a call
+def _ending(s: Scenario, status: int, ib: InnerBuffers, t: float, grounded: int) -> str | None:
+    """The exit status a chunk that ended with ``status`` at time ``t`` [s] gives the run
+    (a stop signal first), or None when the run goes on; ``grounded``: the vehicle that hit
+    the ground plane, if one did."""
+    if (stop := signals.requested()) is not None:
+        return f"interrupted by {stop.name} at t={t:.3f} s"
+    if status == BAD_TORQUE:
+        return _bad_torque(s, ib, t)
+    if status == GROUND_COLLISION:
+        z = ib.state[grounded, 2]
+        return (f"ground collision: vehicle {grounded} at z={z:.3f} m below the ground plane "
+                f"z={s.ground.height:g} m at t={t:.3f} s")
+    if status == DIVERGED:
+        return f"diverged: state left the finite range by t={t:.3f} s"
+    return None
+
+
 def simulate(s: Scenario, transport: Transport | None = None,
              progress: Progress | None = None, checkpoint: Checkpoint | None = None,
              checkpoint_every: float = 30.0) -> Result:
@@ -254,21 +270,9 @@ def simulate(s: Scenario, transport: Transport | None = None,
                 f"running: checkpoint at t={ob.step[S_STEP] * dt:.3f} s", t_wall))
             if status == COMPLETED:
                 break
-            if (stop := signals.requested()) is not None:
-                exit_status = f"interrupted by {stop.name} at t={ob.step[S_STEP] * dt:.3f} s"
-                break
-            if status == BAD_TORQUE:
-                exit_status = _bad_torque(s, ib, ob.step[S_STEP] * dt)
-                break
-            if status == GROUND_COLLISION:
-                v = int(ob.step[S_GROUNDED]) - 1
-                z = ib.state[v, 2]
-                exit_status = (f"ground collision: vehicle {v} at z={z:.3f} m below the ground "
-                               f"plane z={s.ground.height:g} m at t={ob.step[S_STEP] * dt:.3f} s")
-                break
-            if status == DIVERGED:
-                t_end = ob.step[S_STEP] * dt
-                exit_status = f"diverged: state left the finite range by t={t_end:.3f} s"
+            ending = _ending(s, status, ib, ob.step[S_STEP] * dt, int(ob.step[S_GROUNDED]) - 1)
+            if ending is not None:
+                exit_status = ending
                 break
     except KeyboardInterrupt:
         exit_status = f"interrupted by SIGINT at t={ob.step[S_STEP] * dt:.3f} s"
