@@ -91,10 +91,15 @@ class RecordLayout:
         one["opcode"] = MESSAGE_OPCODE
         one["length"] = self.dtype.itemsize - 9  # the record's length after opcode and length
         one["encapsulation"] = CDR_LE
-        for name, data in self.texts.items():
-            one[f"{name}_length"] = len(data)
-            one[name] = data
-        return one.view(np.uint8)
+        return _with_texts(one, self.texts)
+
+
+def _with_texts(one: np.ndarray, texts: dict[str, bytes]) -> NDArray[np.uint8]:
+    """The bytes of the one-item array ``one`` with its strings (and their lengths) set."""
+    for name, data in texts.items():
+        one[f"{name}_length"] = len(data)
+        one[name] = data
+    return one.view(np.uint8)
 
 
 def place(fields: Sequence[Field], at: int, origin: int,
@@ -146,11 +151,7 @@ class StructLayout:
     @functools.cached_property
     def _template(self) -> NDArray[np.uint8]:
         """The bytes of one struct: zero but for the strings."""
-        one = np.zeros(1, self.dtype)
-        for name, data in self.texts.items():
-            one[f"{name}_length"] = len(data)
-            one[name] = data
-        return one.view(np.uint8)
+        return _with_texts(np.zeros(1, self.dtype), self.texts)
 
 
 def _align(at: int, origin: int, size: int) -> int:
