@@ -4,6 +4,7 @@ honest verdicts and the ground plane. Every test runs ``skyflock`` as a child pr
 from __future__ import annotations
 
 import json
+import os
 import signal
 import subprocess
 import sys
@@ -323,3 +324,41 @@ def test_divergence_ends_the_run_with_exit_code_1(tmp_path: Path) -> None:
     m = json.loads((out / "metrics.json").read_text())
     assert m["exit_status"].startswith("diverged: state left the finite range by t=")
     assert m["verdict"]["completed"]["pass"] is False and m["converged"] is False
+
+
+def _agent_pid(launcher: int, vid: int) -> int:
+    """The process id of vehicle ``vid``'s agent among the launcher's children."""
+    kids = " ".join(p.read_text() for p in Path(f"/proc/{launcher}/task").glob("*/children"))
+    for pid in map(int, kids.split()):
+        args = Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0")
+        if b"agent" in args and args[args.index(b"--id") + 1] == str(vid).encode():
+            return pid
+    raise AssertionError(f"no agent --id {vid} among {kids!r}")
+
+
+@pytest.mark.slow
+def test_an_agent_that_falls_behind_fails_the_realtime_criterion(tmp_path: Path) -> None:
+    """One agent process stopped for 3 s (SIGSTOP: a process the machine does not run) flies
+    its next ticks seconds behind the others' while it catches up: the launch's verdict has
+    `realtime` failing with that agent's share of such ticks, and says so."""
+    out = tmp_path / "o"
+    proc = start("launch", "paper-fig6", "--out", str(out), "--no-plots", "--set",
+                 "duration=12")
+    wait_for(out / "launch.json")
+    start_at = json.loads((out / "launch.json").read_text())["start_at"]
+    while time.time() < start_at + 2.0:
+        time.sleep(0.1)
+    pid = _agent_pid(proc.pid, 2)
+    os.kill(pid, signal.SIGSTOP)
+    time.sleep(3.0)
+    os.kill(pid, signal.SIGCONT)
+    stdout, err = proc.communicate(timeout=180)
+    assert proc.returncode == 0, err
+    m = json.loads((out / "metrics.json").read_text())
+    rt = m["verdict"]["realtime"]
+    behind = {v: json.loads((out / "agents" / f"vehicle-{v}.json").read_text())["behind_ticks"]
+              for v in range(4)}
+    ticks = m["comms"]["ticks"]
+    assert behind[2] >= 100 and rt["value"] == pytest.approx(sum(behind.values()) / ticks)
+    assert rt["pass"] is False and rt["threshold"] == 0.01 and m["converged"] is False
+    assert f"not met: realtime: {rt['value']:.4g} > 0.01 (" in stdout

@@ -2,9 +2,10 @@
 
 The agent runs its own dynamics (1 kHz RK4), controllers and DDS participant.
 Comm ticks follow the wall clock at ``control.outer_rate``: at each tick it
-publishes its state (stamped with wall-clock UNIX time), drains its reader
-through the validator, decides formation or failsafe from the leader sample's
-age (and DDS deadline events), computes its command, then integrates the
+publishes its state (stamped with the UNIX time the tick was due on the swarm's
+common clock), drains its reader through the validator, decides formation or
+failsafe from the leader sample's age on that clock (this tick's due time minus
+its stamp; and DDS deadline events), computes its command, then integrates the
 physics up to the next tick and sleeps until it. All agents of a launch share
 a start time, so sim time = wall time - start. Records go to
 ``vehicle-K.npz`` (rewritten every ``CHECKPOINT`` s, so a killed agent leaves
@@ -121,6 +122,7 @@ class Agent:
         self.seq = 0
         self.sent = 0
         self.late_ticks = 0
+        self.behind_ticks = 0  # begun more than failsafe.timeout after they were due
         self.ticks = 0  # flown
         self.ready_after_start = math.nan  # [s] ready this long after the start (< 0: before)
         self.prepare_time = math.nan  # [s] from the process's start to ready
@@ -222,6 +224,7 @@ class Agent:
             self.ticks += 1
             if now > due + tick:
                 self.late_ticks += 1
+                self.behind_ticks += now > due + s.failsafe.timeout
             t = k * tick
             self.tick_wall = now
             c0 = clock()
@@ -377,14 +380,16 @@ class Agent:
             if ll.leader_id >= 1:
                 peers[ll.leader_id - 1] = np.nan  # the centre is not a peer to keep away from
             self.leader_id = ll.leader_id
-        age = now - stamp
+        # the age on the swarm's clock: how far the leader's state is behind this tick's (a
+        # process that runs behind does not make what it receives look older than it is)
+        age = due - stamp
         self.leader_age = float(age)
         return SwarmView(
             leader_position=leader[None, 0:3], leader_velocity=leader[None, 3:6],
             leader_acceleration=leader[None, 6:9], leader_age=np.array([age]),
             leader_fresh=np.array([age < 1.0 / self.s.control.outer_rate]),
             peer_position=peers[None], peer_velocity=self.known[None, 1:, 3:6],
-            peer_age=(due - self.known_stamp[None, 1:]), filter_age=np.array([due - stamp]),
+            peer_age=(due - self.known_stamp[None, 1:]), filter_age=np.array([age]),
         )
 
     def _take_role(self, t: float, lead: bool) -> None:
@@ -438,6 +443,7 @@ class Agent:
             "vehicle": self.vid, "status": status, "sent": self.sent,
             "late_ticks": self.late_ticks, "ticks": self.ticks,
             "late_fraction": self.late_ticks / self.ticks if self.ticks else 0.0,
+            "behind_ticks": self.behind_ticks,
             "ready_after_start": _finite(self.ready_after_start),
             "prepare_time": _finite(self.prepare_time), "compile_time": self.compile_time,
             "cpu_time": getattr(self, "cpu", None),

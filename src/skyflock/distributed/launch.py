@@ -330,7 +330,7 @@ def _merge_stats(s: Scenario, stats: dict) -> dict:
     rejected: dict[str, int] = {}  # reason -> samples, over every agent
     events: dict[str, int] = {}  # DDS status event -> count, over every agent
     ages = AgeHistogram()
-    sent = received = lost = late = ticks = timeouts = 0
+    sent = received = lost = late = behind = ticks = timeouts = 0
     cpu: dict[str, float | None] = {}
     main_cpu: dict[str, float | None] = {}
     profile: dict[str, dict] = {}
@@ -339,6 +339,7 @@ def _merge_stats(s: Scenario, stats: dict) -> dict:
     for vid, st in stats.items():
         sent += st["sent"]
         late += st["late_ticks"]
+        behind += st.get("behind_ticks", 0)
         ticks += st.get("ticks", 0)
         timeouts += st.get("write_timeouts", 0)
         cpu[str(vid)] = st["cpu_time"]
@@ -365,7 +366,8 @@ def _merge_stats(s: Scenario, stats: dict) -> dict:
         "deadline_misses": sum(ls.get("deadline_misses", 0) for ls in links.values()),
         "dds_deadline_missed": dds_missed,
         "rejected": rejected, "dds_events": events, "late_ticks": late, "ticks": ticks,
-        "late_tick_fraction": late / ticks if ticks else None,
+        "late_tick_fraction": late / ticks if ticks else None, "behind_ticks": behind,
+        "behind_tick_fraction": behind / ticks if ticks else None,
         "write_timeouts": timeouts, "cpu_time": cpu, "main_thread_cpu_time": main_cpu,
         "tick_profile": profile, "failsafe_time": fs, "links": links,
     }

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 
 from .. import signals
@@ -97,4 +98,9 @@ def _failover(args: argparse.Namespace, s) -> tuple[int, str | None]:
             "exit_status")
     print(json.dumps({k: report[k] for k in keys if k in report}, indent=2))
     print(f"outputs in {out}/ (failover.json, failover.png, agents/)")
+    if (rt := report.get("realtime")) is not None and not rt["pass"]:
+        print(f"skyflock: warning: realtime: {100.0 * rt['value']:.1f} % of the agents' ticks "
+              f"began more than failsafe.timeout = {s.failsafe.timeout:g} s after they were due "
+              "(> 1 %): the processes fell behind each other, so this run measures the "
+              "machine's load, not the laws", file=sys.stderr)
     return (0 if report["reformed"] else 1), None

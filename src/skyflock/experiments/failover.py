@@ -15,6 +15,9 @@ liveliness simply stops. From the agents' own records (wall-clock stamped):
   error around the new leader within 5 % of r;
 - ``min_follower_separation``: over the whole run, between vehicles that are
   followers at that tick; ``min_distance_to_leader`` likewise to the leader.
+- ``realtime``: the verdict's criterion of that name (at most 1 % of the agents'
+  ticks begun more than ``failsafe.timeout`` late): when it fails the processes fell
+  behind each other and the figures above are of the machine's load, not of the laws.
 """
 
 from __future__ import annotations
@@ -30,6 +33,7 @@ from ..control.modes import Mode
 from ..distributed.launch import Action, launch, merge
 from ..distributed.records import AgentRecords, load_records, min_separation
 from ..metrics.run_mcap import write_mcap
+from ..metrics.summary import realtime_criterion
 from ..outputs import json_ready, writes_mcap
 from ..scenarios import load
 from ..scenarios.model import Scenario
@@ -68,6 +72,8 @@ def run_failover(s: Scenario, source: str, overrides: tuple[str, ...], out: Path
     kill = next(a for a in res.comm["actions"] if a["kind"] == "kill")
     report = analyse(s, rec, out / "agents", kill["wall"], kill["wall"] - res.comm["start_at"])
     report["exit_codes"] = res.comm["agent_exit_codes"]
+    report["late_tick_fraction"] = res.comm.get("late_tick_fraction")
+    report["realtime"] = realtime_criterion(res.comm)
     (out / "failover.json").write_text(json.dumps(json_ready(report), indent=2) + "\n")
     from ..plots.experiments import failover_figure
 

@@ -43,6 +43,7 @@ SEPARATION_FRACTION = 0.9
 SETTLED_FOR = 0.2  # settled over at least the last 20 % of the run
 TRACKING_FRACTION = 0.05  # leader RMS tracking error within 5 % of r, as the formation
 FAILSAFE_FRACTION = 0.01  # at most 1 % of the follower-time in failsafe
+BEHIND_FRACTION = 0.01  # at most 1 % of an agent launch's ticks begun failsafe.timeout late
 
 
 def settling_time(times: np.ndarray, radius_error: np.ndarray, radius: float) -> float | None:
@@ -174,12 +175,26 @@ def verdict(res: Result, m: Measured) -> dict[str, dict[str, Any]]:
     links = _link_health(res)
     if links is not None:
         out["links"] = links
+    if (realtime := realtime_criterion(res.comm)) is not None:
+        out["realtime"] = realtime
     ground = s.ground.height if s.ground.enabled else -math.inf
     crash = res.exit_status.startswith("ground collision")
     out["ground"] = _criterion("below (exit_status)" if crash else _finite(m.lowest_z), ">=",
                                _finite(ground), not (m.lowest_z < ground or crash),
                                "lowest altitude of any vehicle [m] >= ground.height")
     return out
+
+
+def realtime_criterion(comm: dict[str, Any]) -> dict[str, Any] | None:
+    """Whether an agent launch kept up (``comm`` of a launch: ``behind_tick_fraction``); None
+    for runs in one process, whose vehicles share one clock."""
+    behind = comm.get("behind_tick_fraction")
+    if behind is None:
+        return None
+    return _criterion(behind, "<=", BEHIND_FRACTION, behind <= BEHIND_FRACTION,
+                      "share of the agents' ticks begun more than failsafe.timeout after they "
+                      "were due <= 1 % (beyond it the processes fell behind each other: the "
+                      "run measures the machine's load, not the laws)")
 
 
 def _link_health(res: Result) -> dict[str, Any] | None:
