@@ -14,10 +14,12 @@ import pytest
 
 from skyflock.formation.potentials import FormationParams
 from skyflock.formation.safety import (
+    BRAKING_KNEE,
     MAX_NEIGHBOURS,
     MAX_ROWS,
     NEAR_COLUMNS,
     TOL,
+    braking_room,
     safe_acceleration,
     safety_gains,
     solve,
@@ -28,9 +30,10 @@ from skyflock.sim.runner import run
 
 pytestmark = pytest.mark.parallel  # no DDS, no wall-clock timing (but the tests marked serial)
 
-# d_s = 1.9 m, alpha_1 = alpha_2 = 2 1/s (round hand numbers), a_max = 4 m/s^2 (default)
-G = safety_gains(FormationParams(safety="cbf", safety_fraction=0.95, safety_alpha1=2.0,
-                                 safety_alpha2=2.0))
+# the distance barrier: d_s = 1.9 m, alpha_1 = alpha_2 = 2 1/s (round hand numbers), a_max =
+# 4 m/s^2 (default)
+G = safety_gains(FormationParams(safety="cbf", safety_barrier="distance", safety_fraction=0.95,
+                                 safety_alpha1=2.0, safety_alpha2=2.0))
 NO_LEADER = ((math.nan,) * 3, (math.nan,) * 3, (math.nan,) * 3)
 
 
@@ -157,6 +160,62 @@ def test_squeezed_between_two_the_filter_shares_the_shortfall() -> None:
     assert u[0] == pytest.approx(0.0, abs=1e-2) and u[1] == 0.0
 
 
+# the braking barrier, the default, at its defaults: d_s = 1.9 m, a_b = 1 m/s^2, gamma = 12 1/s
+GB = safety_gains(FormationParams(safety="cbf"))
+
+
+def test_braking_barrier_by_hand() -> None:
+    """Two followers 2.5 m apart closing at 1.2 m/s: gap 0.6 m, phi = sqrt(2 * 1 * 0.6) =
+    1.095445, phi' = 1 / phi = 0.912871, rate = -1.2, no tangential speed:
+    C = 0.912871 * 1.2 - 12 (1.095445 - 1.2) = 2.350105; each takes half, away from the
+    other: 1.175052 m/s^2; together they meet h_b' = -gamma h_b exactly."""
+    a, b = _pair(0.0, 0.6), _pair(2.5, -0.6)
+    near = np.zeros((MAX_NEIGHBOURS, NEAR_COLUMNS))
+    rows = np.zeros((MAX_ROWS, 4))
+    near[0, :6] = b[:6]
+    ua, res, c = safe_acceleration((0.0, 0.0, 0.0), a, near, 1, NO_LEADER, False, GB, rows)
+    near[0, :6] = a[:6]
+    ub, _, _ = safe_acceleration((0.0, 0.0, 0.0), b, near, 1, NO_LEADER, False, GB, rows)
+    assert ua == pytest.approx((-1.175052, 0.0, 0.0), abs=1e-6) and res <= TOL and c == 0
+    assert ub == pytest.approx((1.175052, 0.0, 0.0), abs=1e-6)
+    phi = math.sqrt(2.0 * 0.6)
+    rate = -1.2  # |dp|' (n = dp / |dp| = -x for a; dv = +1.2 x)
+    h_dot = rate / phi + (-1.0) * (ua[0] - ub[0])  # phi' rate + n . (ua - ub), no tangential
+    assert h_dot == pytest.approx(-12.0 * (phi + rate), abs=1e-9)
+    # the same pair opening instead: no row is active, the law's command untouched
+    a, b = _pair(0.0, -0.6), _pair(2.5, 0.6)
+    near[0, :6] = b[:6]
+    u, _, _ = safe_acceleration((0.3, 0.1, 0.0), a, near, 1, NO_LEADER, False, GB, rows)
+    assert u == (0.3, 0.1, 0.0)
+
+
+def test_braking_room_is_continuous_zero_at_the_boundary_and_negative_inside() -> None:
+    """phi meets sqrt(2 a_b gap) at the knee, is 0 at d_s and negative inside it (h_b < 0
+    pushes the pair apart), with a finite slope everywhere."""
+    root = math.sqrt(2.0 * GB.decel * BRAKING_KNEE)
+    below, above = braking_room(BRAKING_KNEE * (1 - 1e-12), GB.decel), braking_room(
+        BRAKING_KNEE, GB.decel)
+    assert below[0] == pytest.approx(root, rel=1e-9) and above[0] == pytest.approx(root)
+    assert braking_room(0.0, GB.decel)[0] == 0.0
+    assert braking_room(-0.1, GB.decel)[0] < 0.0
+    assert braking_room(-0.1, GB.decel)[1] == pytest.approx(math.sqrt(2.0 / BRAKING_KNEE))
+    assert braking_room(2.0, GB.decel) == pytest.approx((2.0, 0.5))
+
+
+def test_cbf_holds_the_3d_squeeze() -> None:
+    """100 followers from a ring of 50 m in one plane onto a sphere of 6 m (docs/safety.md):
+    with the filter (the braking barrier, its default) every pair stays >= 0.9 L apart and
+    the sphere forms."""
+    s = load("paper-fig3", ["followers=100", "formation.plane=3d", "formation.radius=6",
+                            "initial.radius=50", "initial.jitter=0.3", "duration=60",
+                            "output.record_rate=10", "leader.start=[0.0,0.0,10.0]",
+                            "formation.safety=cbf"])
+    m = summarize(run(s))
+    assert m["exit_status"] == "completed"
+    assert m["min_follower_separation"] >= 0.9 * 2.0
+    assert m["verdict"]["radius_error_final"]["pass"] and m["verdict"]["settling"]["pass"]
+
+
 def test_bad_safety_keys_fail_on_one_line() -> None:
     """Each key names itself and what it accepts."""
     with pytest.raises(ScenarioError, match=r"^formation\.safety: must be one of 'none', 'cbf'"):
@@ -166,6 +225,13 @@ def test_bad_safety_keys_fail_on_one_line() -> None:
         load("paper-fig3", ["formation.safety_accel=0"])
     with pytest.raises(ScenarioError, match=r"^formation\.safety_range: must be > the protected"):
         load("paper-fig3", ["formation.safety_range=1.5"])
+    with pytest.raises(ScenarioError, match=r"^formation\.safety_gamma: does nothing with "
+                       r"formation\.safety_barrier = 'distance'; remove it$"):
+        load("paper-fig3", ["formation.safety=cbf", "formation.safety_barrier=distance",
+                            "formation.safety_gamma=3"])
+    with pytest.raises(ScenarioError, match=r"^formation\.safety_alpha2: does nothing with "
+                       r"formation\.safety_barrier = 'braking'; remove it$"):
+        load("paper-fig3", ["formation.safety=cbf", "formation.safety_alpha2=3"])
 
 
 def _fig7(safety: str) -> dict:
@@ -212,16 +278,22 @@ def test_agents_with_cbf_hold_the_spacing_through_a_failover(tmp_path: Path) -> 
 def test_a_user_formation_law_is_filtered_too() -> None:
     """A user law (examples.laws:Column, compiled into its own copy of the loop), slots L
     apart, four followers forming the column behind a moving leader from the start ring:
-    the paper's repulsion lets two pass under 0.9 L (1.54 m), the filter holds d_s.
-    (Slow: the copy of the loop with the user law compiles once, about 25 s, then comes
-    from the cache.)"""
-    over = ["formation.law=examples.laws:Column", "formation_params.gap=2.0", "followers=4",
-            "duration=25"]
-    none = summarize(run(load("wedge-line", [*over, "formation.safety=none"])))
-    cbf = summarize(run(load("wedge-line", [*over, "formation.safety=cbf"])))
+    the paper's repulsion lets two pass under 0.9 L (1.54 m), the filter holds d_s with
+    either barrier. The distance barrier meets every row; the braking barrier's rows
+    conflict while pairs that entered its range closing faster than they can stop at a_b
+    brake (docs/safety.md, assumption 2), in the first seconds only. (Slow: the copy of the
+    loop with the user law compiles once, about 25 s, then comes from the cache.)"""
+    over = ["formation.law=examples.laws:Column", "formation_params.gap=2.0", "followers=4"]
+    none = summarize(run(load("wedge-line", [*over, "duration=25", "formation.safety=none"])))
     assert none["min_follower_separation"] < 0.9 * 2.0
-    assert cbf["min_follower_separation"] >= 1.9 - 0.01 and cbf["converged"]
-    assert cbf["safety"]["qp_residual_max"] <= TOL and cbf["safety"]["conflicts"] == 0
+    cbf = [[*over, "formation.safety=cbf"],
+           [*over, "formation.safety=cbf", "formation.safety_barrier=distance"]]
+    braking, distance = (summarize(run(load("wedge-line", [*o, "duration=25"]))) for o in cbf)
+    for m in (braking, distance):
+        assert m["min_follower_separation"] >= 1.9 - 0.01 and m["converged"]
+    assert distance["safety"]["qp_residual_max"] <= TOL and distance["safety"]["conflicts"] == 0
+    early = summarize(run(load("wedge-line", [*cbf[0], "duration=3"])))
+    assert braking["safety"]["conflicts"] == early["safety"]["conflicts"] > 0
 
 
 def test_peers_and_leader_are_moved_on_by_their_age() -> None:

@@ -26,7 +26,8 @@ BUILTIN = ", ".join(builtin_scenarios())
 HERE = ", ".join(sorted(name for _, name in socket.if_nameindex()))
 FORMATION_KEYS = ("altitude_offset, center_gain, damping, damping_mode, law, plane, radius, "
                   "repulsion_gain, safety, safety_accel, safety_alpha1, safety_alpha2, "
-                  "safety_fraction, safety_range, spacing, wedge_angle_deg")
+                  "safety_barrier, safety_braking, safety_fraction, safety_gamma, "
+                  "safety_range, spacing, wedge_angle_deg")
 SECTIONS = ("[battery], [control], [dds], [energy], [failover], [failsafe], [faults], [formation], "
             "[ground], [initial], [l1], [leader], [motors], [output], [physics], [pid], [qos], "
             "[ros2], [sensors], [uncertainty], [vehicle], [wind]")

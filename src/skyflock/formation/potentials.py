@@ -62,8 +62,13 @@ class FormationParams:
     #                                repulsion still spreads the followers)
     safety_range: float = 4.0  # [m] the other followers and the leader closer than this
     #                            enter a follower's filter
+    # "distance": h = |dp|^2 - d_s^2, second order | "braking": h_b = phi(|dp| - d_s) + the
+    # rate |dp|' (a closing speed the pair can still brake from at safety_braking)
+    safety_barrier: str = "braking"
     safety_alpha1: float = 4.0  # alpha_1 [1/s]: psi_1 = h' + alpha_1 h (the barrier's rate)
     safety_alpha2: float = 4.0  # alpha_2 [1/s]: psi_1' + alpha_2 psi_1 >= 0 (its own rate)
+    safety_braking: float = 1.0  # a_b [m/s^2]: braking barrier, the pair's relative braking
+    safety_gamma: float = 12.0  # gamma [1/s]: braking barrier, h_b' >= -gamma h_b
     safety_accel: float = 4.0  # a_max [m/s^2] per axis: the filter's bound (or the law's own
     #                            command on an axis where that is larger)
 

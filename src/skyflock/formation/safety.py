@@ -8,16 +8,21 @@ assumptions and the parameters). Per follower i and control tick, the quadratic 
     min |u - u_nom|^2   subject to   n_k . u >= b_k   (one row per pair within range)
                                      lo_a <= u_a <= hi_a   (the acceleration bound)
 
-with, for a pair (i, o) at dp = p_i - p_o, dv = v_i - v_o (in the formation plane), the
-barrier h = |dp|^2 - d_s^2 of relative degree 2 and its high-order (exponential) CBF
-condition psi_2 = h'' + (alpha_1 + alpha_2) h' + alpha_1 alpha_2 h >= 0, i.e.
+with, for a pair (i, o) at dp = p_i - p_o, dv = v_i - v_o (in the formation plane), d =
+|dp|, n = dp / d, one of two barriers (``safety_barrier``):
 
-    dp . (u_i - u_o) >= C = -|dv|^2 - (alpha_1 + alpha_2) dp . dv - alpha_1 alpha_2 h / 2.
+- ``"braking"`` (the default): h_b = phi(d - d_s) + n . dv, phi(g) = sqrt(2 a_b g) (linear
+  below ``BRAKING_KNEE``): the pair closes no faster than it could stop within its gap at
+  a relative braking a_b; h_b' >= -gamma h_b is
+  n . (u_i - u_o) >= C = -phi' n.dv - (|dv|^2 - (n.dv)^2) / d - gamma h_b;
+- ``"distance"``: h = |dp|^2 - d_s^2 of relative degree 2 and its high-order (exponential)
+  condition psi_2 = h'' + (alpha_1 + alpha_2) h' + alpha_1 alpha_2 h >= 0, i.e.
+  dp . (u_i - u_o) >= C = -|dv|^2 - (alpha_1 + alpha_2) dp . dv - alpha_1 alpha_2 h / 2.
 
-Two followers each take half: dp . u_i >= C / 2 (the other's row, written from its side, is
-the other half). The leader does not filter: the follower takes the whole row, with the
-leader's published acceleration a_L for u_o: dp . u_i >= C + dp . a_L. Rows are divided by
-|dp| (unit normals: multipliers and residuals are accelerations). The bound on axis a is
+Two followers each take half: C / 2 (the other's row, written from its side, is the other
+half). The leader does not filter: the follower takes the whole row, with the leader's
+published acceleration a_L for u_o. Rows are divided by |dp| where needed (unit normals:
+multipliers and residuals are accelerations). The bound on axis a is
 [min(-a_max, u_nom,a), max(a_max, u_nom,a)]: the filter never asks for more than a_max, nor
 takes authority the law already had, and u = u_nom whenever u_nom satisfies every row.
 
@@ -52,6 +57,7 @@ ZERO_STEP = 1e-12  # |z|^2 below this: the new row's normal lies in the span of 
 MAX_STEPS = 200  # active-set steps (adds and drops) of one solve
 SOFT_WEIGHT = 100.0  # rho [-]: weight of a barrier row's squared violation against |u - u_nom|^2
 SOFT_SWEEPS = 400  # sweeps of the coordinate ascent on the compromise (conflicts only)
+BRAKING_KNEE = 0.05  # [m] braking barrier: below this gap beyond d_s, phi is linear
 
 
 class SafetyGains(NamedTuple):
@@ -60,8 +66,11 @@ class SafetyGains(NamedTuple):
     enabled: bool  # formation.safety == "cbf"
     distance: float  # d_s [m], the protected distance
     reach: float  # [m] pairs closer than this are constrained
-    alpha1: float  # [1/s]
-    alpha2: float  # [1/s]
+    braking: bool  # formation.safety_barrier == "braking" (else the distance barrier)
+    alpha1: float  # [1/s] distance barrier
+    alpha2: float  # [1/s] distance barrier
+    decel: float  # a_b [m/s^2] braking barrier: the pair's relative braking
+    gamma: float  # [1/s] braking barrier
     accel: float  # a_max [m/s^2] per axis
     kdim: int  # 2: the horizontal plane (x, y); 3: 3D
 
@@ -69,7 +78,8 @@ class SafetyGains(NamedTuple):
 def safety_gains(p: FormationParams) -> SafetyGains:
     return SafetyGains(
         enabled=p.safety == "cbf", distance=p.safety_fraction * p.spacing,
-        reach=p.safety_range, alpha1=p.safety_alpha1, alpha2=p.safety_alpha2,
+        reach=p.safety_range, braking=p.safety_barrier == "braking", alpha1=p.safety_alpha1,
+        alpha2=p.safety_alpha2, decel=p.safety_braking, gamma=p.safety_gamma,
         accel=p.safety_accel, kdim=2 if p.plane == "horizontal" else 3,
     )
 
@@ -83,10 +93,43 @@ def barrier_row(dp, dv, other_acc, share, g):
     taken as known (the leader's; zero for a follower, whose share is in its own filter).
     ``|dp|`` must exceed COINCIDENT."""
     d2 = dot(dp, dp)
-    h = d2 - g.distance * g.distance
-    c = -(dot(dv, dv) + (g.alpha1 + g.alpha2) * dot(dp, dv) + 0.5 * g.alpha1 * g.alpha2 * h)
     d = math.sqrt(d2)
-    return (dp[0] / d, dp[1] / d, dp[2] / d, (share * c + dot(dp, other_acc)) / d)
+    if g.braking:
+        b = share * braking_bound(d, dot(dp, dv) / d, dot(dv, dv), g) + dot(dp, other_acc) / d
+    else:
+        b = (share * distance_bound(d2, dot(dp, dv), dot(dv, dv), g) + dot(dp, other_acc)) / d
+    return (dp[0] / d, dp[1] / d, dp[2] / d, b)
+
+
+@njit(cache=True, inline="always")
+def distance_bound(d2, pv, v2, g):
+    """The distance barrier's pair condition dp . (u_i - u_o) >= C [m^2/s^2] for |dp|^2 =
+    ``d2`` [m^2], dp . dv = ``pv`` [m^2/s], |dv|^2 = ``v2`` [m^2/s^2]: psi_2 >= 0 of
+    h = |dp|^2 - d_s^2."""
+    h = d2 - g.distance * g.distance
+    return -(v2 + (g.alpha1 + g.alpha2) * pv + 0.5 * g.alpha1 * g.alpha2 * h)
+
+
+@njit(cache=True, inline="always")
+def braking_bound(d, rate, v2, g):
+    """The braking barrier's pair condition n . (u_i - u_o) >= C [m/s^2] (n = dp / |dp|) for
+    |dp| = ``d`` [m], |dp|' = n . dv = ``rate`` [m/s], |dv|^2 = ``v2`` [m^2/s^2]:
+    h_b = phi(d - d_s) + rate and h_b' >= -gamma h_b, with phi (:func:`braking_room`) the
+    closing speed the pair can still stop from within the gap at relative braking a_b."""
+    phi, slope = braking_room(d - g.distance, g.decel)
+    return -slope * rate - (v2 - rate * rate) / d - g.gamma * (phi + rate)
+
+
+@njit(cache=True, inline="always")
+def braking_room(gap, decel):
+    """(phi, phi') of a ``gap`` [m] beyond d_s at relative braking ``decel`` [m/s^2]:
+    sqrt(2 a_b gap) from BRAKING_KNEE on, below it the straight line through 0 that meets it
+    there (Lipschitz at the boundary, and negative inside it)."""
+    if gap >= BRAKING_KNEE:
+        phi = math.sqrt(2.0 * decel * gap)
+        return phi, decel / phi
+    slope = math.sqrt(2.0 * decel / BRAKING_KNEE)
+    return slope * gap, slope
 
 
 @njit(cache=True, inline="always")

@@ -413,6 +413,9 @@ RULES: dict[str, Any] = {
     "formation.safety_range": Num(0.0, 1e5, lo_open=True),
     "formation.safety_alpha1": Num(0.0, 1e3, lo_open=True),
     "formation.safety_alpha2": Num(0.0, 1e3, lo_open=True),
+    "formation.safety_barrier": Choice(("distance", "braking")),
+    "formation.safety_braking": Num(0.0, 1e3, lo_open=True),
+    "formation.safety_gamma": Num(0.0, 1e3, lo_open=True),
     "formation.safety_accel": Num(0.0, 1e3, lo_open=True),
     # [leader]
     "leader.trajectory": LawName(("hover", "line", "circle", "semicircle", "waypoints",

@@ -99,6 +99,13 @@ def _why_unused(s: Scenario, key: str, mode: str | None) -> str | None:
     return _detail_unused(s, key) or realism_unused(s, key)
 
 
+# the parameters of each barrier (formation.safety_barrier): the other's do nothing
+BARRIER_KEYS = {
+    "distance": ("formation.safety_alpha1", "formation.safety_alpha2"),
+    "braking": ("formation.safety_braking", "formation.safety_gamma"),
+}
+
+
 def _leader_unused(trajectory: str, name: str) -> str | None:
     used = LEADER_KEYS.get(trajectory)
     if name == "trajectory" or (used is not None and name in used):
@@ -111,6 +118,9 @@ def _detail_unused(s: Scenario, key: str) -> str | None:
         return f"formation.law = {s.formation.law!r}"
     if key.startswith("formation.safety_") and s.formation.safety == "none":
         return "formation.safety = 'none'"
+    barrier = s.formation.safety_barrier
+    if key not in BARRIER_KEYS[barrier] and any(key in k for k in BARRIER_KEYS.values()):
+        return f"formation.safety_barrier = {barrier!r}"
     if key == "failsafe.land_speed" and s.failsafe.action != "land":
         return f"failsafe.action = {s.failsafe.action!r}"
     if key == "output.mcap_rate" and not s.output.mcap:
