@@ -101,17 +101,24 @@ def _pair(x: float, vx: float) -> np.ndarray:
     return s
 
 
+def _head_on(speed: float, g) -> tuple[tuple, tuple, float, int]:
+    """Two followers at x = 0 and 2.5 m moving at +speed and -speed, each filtering a zero
+    command against the other: (u of the first, u of the second, residual, conflicts)."""
+    a, b = _pair(0.0, speed), _pair(2.5, -speed)
+    near = np.zeros((MAX_NEIGHBOURS, NEAR_COLUMNS))
+    rows = np.zeros((MAX_ROWS, 4))
+    near[0, :6] = b[:6]
+    ua, res, c = safe_acceleration((0.0, 0.0, 0.0), a, near, 1, NO_LEADER, False, g, rows)
+    near[0, :6] = a[:6]
+    ub, _, _ = safe_acceleration((0.0, 0.0, 0.0), b, near, 1, NO_LEADER, False, g, rows)
+    return ua, ub, res, c
+
+
 def test_head_on_followers_each_take_half_the_braking() -> None:
     """Two followers 2.5 m apart closing at 2 m/s: by hand, h = 2.5^2 - 1.9^2 = 2.64,
     C = -(4 + 4 (-5) + 0.5 * 4 * 2.64) = 10.72, each takes C/2 over |dp| = 2.5: 2.144 m/s^2
     of braking, the same for both, away from each other."""
-    a, b = _pair(0.0, 1.0), _pair(2.5, -1.0)
-    near = np.zeros((MAX_NEIGHBOURS, NEAR_COLUMNS))
-    rows = np.zeros((MAX_ROWS, 4))
-    near[0, :6] = b[:6]
-    ua, res, c = safe_acceleration((0.0, 0.0, 0.0), a, near, 1, NO_LEADER, False, G, rows)
-    near[0, :6] = a[:6]
-    ub, _, _ = safe_acceleration((0.0, 0.0, 0.0), b, near, 1, NO_LEADER, False, G, rows)
+    ua, ub, res, c = _head_on(1.0, G)
     assert ua == pytest.approx((-2.144, 0.0, 0.0), abs=1e-12) and res <= TOL and c == 0
     assert ub == pytest.approx((2.144, 0.0, 0.0), abs=1e-12)
     # the pair's whole condition holds with both: psi_2 = 2 dp.(ua - ub) + 2|dv|^2 + ... = 0
@@ -169,24 +176,15 @@ def test_braking_barrier_by_hand() -> None:
     1.095445, phi' = 1 / phi = 0.912871, rate = -1.2, no tangential speed:
     C = 0.912871 * 1.2 - 12 (1.095445 - 1.2) = 2.350105; each takes half, away from the
     other: 1.175052 m/s^2; together they meet h_b' = -gamma h_b exactly."""
-    a, b = _pair(0.0, 0.6), _pair(2.5, -0.6)
-    near = np.zeros((MAX_NEIGHBOURS, NEAR_COLUMNS))
-    rows = np.zeros((MAX_ROWS, 4))
-    near[0, :6] = b[:6]
-    ua, res, c = safe_acceleration((0.0, 0.0, 0.0), a, near, 1, NO_LEADER, False, GB, rows)
-    near[0, :6] = a[:6]
-    ub, _, _ = safe_acceleration((0.0, 0.0, 0.0), b, near, 1, NO_LEADER, False, GB, rows)
+    ua, ub, res, c = _head_on(0.6, GB)
     assert ua == pytest.approx((-1.175052, 0.0, 0.0), abs=1e-6) and res <= TOL and c == 0
     assert ub == pytest.approx((1.175052, 0.0, 0.0), abs=1e-6)
     phi = math.sqrt(2.0 * 0.6)
     rate = -1.2  # |dp|' (n = dp / |dp| = -x for a; dv = +1.2 x)
     h_dot = rate / phi + (-1.0) * (ua[0] - ub[0])  # phi' rate + n . (ua - ub), no tangential
     assert h_dot == pytest.approx(-12.0 * (phi + rate), abs=1e-9)
-    # the same pair opening instead: no row is active, the law's command untouched
-    a, b = _pair(0.0, -0.6), _pair(2.5, 0.6)
-    near[0, :6] = b[:6]
-    u, _, _ = safe_acceleration((0.3, 0.1, 0.0), a, near, 1, NO_LEADER, False, GB, rows)
-    assert u == (0.3, 0.1, 0.0)
+    # the same pair opening instead: no row is active, the (zero) command untouched
+    assert _head_on(-0.6, GB) == ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), 0.0, 0)
 
 
 def test_braking_room_is_continuous_zero_at_the_boundary_and_negative_inside() -> None:
