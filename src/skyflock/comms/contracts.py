@@ -45,11 +45,9 @@ class SwarmView:
     peer_velocity: Array | None = None
     # [s] how old each peer's state is at the receiver's tick, in peer_position's layout
     # without the last axis; with it, the separation filter moves each peer on by its
-    # velocity over that age (the formation law takes the states as received). None: not
-    # given (the states are taken as they are)
+    # velocity over that age, and the leader by leader_age at its acceleration (the
+    # formation law takes the states as received). None: not given (taken as they are)
     peer_age: Array | None = None
-    # (F,) [s] the same for the leader's state in the filter (None: taken as it is)
-    filter_age: Array | None = None
 
 
 class Transport(Protocol):

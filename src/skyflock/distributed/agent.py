@@ -389,7 +389,7 @@ class Agent:
             leader_acceleration=leader[None, 6:9], leader_age=np.array([age]),
             leader_fresh=np.array([age < 1.0 / self.s.control.outer_rate]),
             peer_position=peers[None], peer_velocity=self.known[None, 1:, 3:6],
-            peer_age=(due - self.known_stamp[None, 1:]), filter_age=np.array([age]),
+            peer_age=(due - self.known_stamp[None, 1:]),
         )
 
     def _take_role(self, t: float, lead: bool) -> None:

@@ -108,8 +108,7 @@ def _warm(s: Scenario) -> None:
     view = SwarmView(leader_position=full[None, 0, 0:3], leader_velocity=np.zeros((1, 3)),
                      leader_acceleration=np.zeros((1, 3)), leader_age=np.zeros(1),
                      leader_fresh=np.ones(1, bool), peer_position=full[None, 1:, 0:3],
-                     peer_velocity=full[None, 1:, 3:6], peer_age=np.zeros((1, s.followers)),
-                     filter_age=np.zeros(1))
+                     peer_velocity=full[None, 1:, 3:6], peer_age=np.zeros((1, s.followers)))
     guard.update(st[:, 0:3], view.leader_age)
     commands, user = loops_for(s).follower_commands, user_formation_law(s)[1]
     inner.set_acceleration(st, follower_acceleration_of(prm, st, view, guard, 1, commands, user))

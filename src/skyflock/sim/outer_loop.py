@@ -222,7 +222,7 @@ def follower_acceleration_of(p: OuterParams, fstate: Array, view: SwarmView,
         sb = safety or SafetyBuffers(f)
         others = peer_states(peers, view.peer_velocity, f)
         if view.peer_age is not None:  # the peers and the leader where they are at this tick
-            others, leader = moved_on(others, view.peer_age, leader, view.filter_age)
+            others, leader = moved_on(others, view.peer_age, leader, view.leader_age)
         near_per_receiver(pos, others, p.safety.kdim, p.safety.reach, sb.near, sb.count)
         filter_commands(p.safety, state, (sb.near, sb.count), leader, guard.lost, sb.rows,
                         a_des, sb.stats)
