@@ -52,7 +52,7 @@ def run(quick: bool, out: Path, only: tuple[str, ...] = SECTIONS,
         skipped += s
         raw.update(x)
         paper_vps = x["paper_ideal"]["vehicle_steps_per_s"]
-        for fn in (simbench.scaling_rows, simbench.memory_row):
+        for fn in (simbench.scaling_rows, simbench.threads_rows, simbench.memory_row):
             r, x = fn(quick)
             rows += r
             raw.update(x)

@@ -15,6 +15,7 @@ import tracemalloc
 import numpy as np
 
 from skyflock.formation.potentials import min_ring_radius
+from skyflock.jit import njit, prange, set_threads
 from skyflock.scenarios import load
 from skyflock.sim.engine import simulate
 
@@ -113,7 +114,8 @@ def scaling_rows(quick: bool) -> tuple[list[Row], dict]:
         rdur = {10: 1.0, 100: 0.5, 1_000: 0.1, 10_000: 0.02}.get(f, 0.2)
         if quick:
             dur, rdur = 0.3, 0.1
-        wall, sim, n = _timed(swarm(f, dur), True, 1 if quick or f >= 1000 else 2)
+        one = [*swarm(f, dur), "physics.threads=1"]  # these rows: one thread (threads_rows: two)
+        wall, sim, n = _timed(one, True, 1 if quick or f >= 1000 else 2)
         rwall, rsim, _ = _timed(swarm(f, rdur), False, 1)
         vps, rvps = n * sim * 1000.0 / wall, n * rsim * 1000.0 / rwall
         cost[n], rcost[n] = wall / sim, rwall / rsim
@@ -122,7 +124,8 @@ def scaling_rows(quick: bool) -> tuple[list[Row], dict]:
         target, met = ("", None)
         if f == 1_000:
             target, met = ">= 1e6 (1x real time)", check(vps, ">=", 1e6)
-        rows.append(Row(f"{f:,} followers, ideal, 1 kHz: vehicle-steps/s (RTF {sim / wall:.3g})",
+        rows.append(Row(f"{f:,} followers, ideal, 1 kHz, 1 thread: vehicle-steps/s (RTF "
+                        f"{sim / wall:.3g})",
                         vps, "vehicle-steps/s", "reference path (NumPy)", rvps, target, met))
     lo, hi = (101, 10_001) if not quick else (min(cost), max(cost))
     xs = [v for v in cost if lo <= v <= hi]
@@ -131,6 +134,79 @@ def scaling_rows(quick: bool) -> tuple[list[Row], dict]:
     raw["cost_exponent"] = {"vehicles": xs, "fast": expo, "reference": rexpo}
     rows.append(Row(f"cost exponent, N = {xs[0] - 1:,} to {xs[-1] - 1:,} (log-log fit)", expo, "",
                     "reference path (NumPy)", rexpo, "<= 1.15", check(expo, "<=", 1.15)))
+    return rows, raw
+
+
+THREAD_SIZES = (100, 1_000, 10_000, 100_000)
+QUICK_THREAD_SIZES = (10, 40, 300)
+THREAD_DURATION = {100: 5.0, 1_000: 2.0, 10_000: 0.5, 100_000: 0.05}
+
+
+def _vehicle_steps(over: list[str], repeats: int) -> tuple[float, float]:
+    """(vehicle-steps/s, RTF) of simulate() on paper-fig3 + over, best of ``repeats``."""
+    wall, sim, n = _timed(over, True, repeats)
+    return n * sim * 1000.0 / wall, sim / wall
+
+
+@njit(cache=False, parallel=True, fastmath=True)
+def _trivial_kernel(x, reps):  # pragma: no cover - compiled
+    """Independent multiply-adds, one chain per element, spread over Numba's threads: a
+    loop with nothing to share, the machine's ceiling of a 2-thread speedup."""
+    out = np.empty_like(x)
+    for i in prange(x.shape[0]):
+        a, s = x[i], 0.0
+        for _ in range(reps):
+            s = s * 0.999 + a
+        out[i] = s
+    return out
+
+
+def _kernel_speedup() -> tuple[float, float]:
+    """(1-thread time, 2-thread time) [s] of the trivial kernel, best of 3 each."""
+    x = np.random.default_rng(0).random(32_768)
+    _trivial_kernel(x, 10)
+    times = []
+    for n in (1, 2):
+        set_threads(n)
+        times.append(best_of(lambda: _trivial_kernel(x, 20_000), 3)[0])
+    set_threads(0)
+    return times[0], times[1]
+
+
+def threads_rows(quick: bool) -> tuple[list[Row], dict]:
+    """The physics steps on two threads (``physics.threads = 2``): 10,000 and 100,000
+    followers against the 1-thread run, the cost exponent on two threads, and the speedup
+    against a trivial kernel's."""
+    sizes = QUICK_THREAD_SIZES if quick else THREAD_SIZES
+    raw: dict = {"sizes": {}}
+    cost = {}
+    for f in sizes:
+        dur = 0.1 if quick else THREAD_DURATION[f]
+        vps, rtf = _vehicle_steps([*swarm(f, dur), "physics.threads=2"], 1)
+        raw["sizes"][f] = {"vehicle_steps_per_s": vps, "rtf": rtf, "duration": dur}
+        cost[f + 1] = 1.0 / rtf
+    big, huge = sizes[-2], sizes[-1]
+    one, one_rtf = _vehicle_steps([*swarm(big, 0.1 if quick else 0.5), "physics.threads=1"], 1)
+    two, two_rtf = raw["sizes"][big]["vehicle_steps_per_s"], raw["sizes"][big]["rtf"]
+    t1, t2 = _kernel_speedup()
+    xs = sorted(cost)
+    expo = float(np.polyfit(np.log(xs), np.log([cost[v] for v in xs]), 1)[0])
+    raw.update(one_thread={"vehicle_steps_per_s": one, "rtf": one_rtf},
+               kernel={"one_thread_s": t1, "two_threads_s": t2}, cost_exponent=expo)
+    rows = [
+        Row(f"{big:,} followers, ideal, 1 kHz, 2 threads: vehicle-steps/s (RTF {two_rtf:.3g})",
+            two, "vehicle-steps/s", "the same on 1 thread (same run)", one,
+            ">= 1e7 (1x real time)" if not quick else "", None if quick else check(two, ">=", 1e7)),
+        Row(f"{huge:,} followers, ideal, 1 kHz, 2 threads: real-time factor",
+            raw["sizes"][huge]["rtf"], "x real time", f"{big:,} followers, 2 threads (same run)",
+            two_rtf, ">= 0.1" if not quick else "",
+            None if quick else check(raw["sizes"][huge]["rtf"], ">=", 0.1)),
+        Row(f"cost exponent on 2 threads, N = {xs[0] - 1:,} to {xs[-1] - 1:,} (log-log fit)", expo,
+            "", "1 (cost proportional to N)", 1.0, "<= 1.1", check(expo, "<=", 1.1)),
+        Row(f"2-thread speedup of {big:,} followers (2 threads over 1)", two / one, "x",
+            "2-thread speedup of a trivial kernel of independent multiply-adds (same run)",
+            t1 / t2),
+    ]
     return rows, raw
 
 

@@ -26,6 +26,7 @@ from skyflock.sim.neighbours import (
     repulsion_per_receiver,
     table_size,
 )
+from skyflock.sim.plugins import threads_for
 
 pytestmark = [pytest.mark.skipif(not HAVE_NUMBA, reason="the compiled path needs Numba"),
               pytest.mark.parallel]  # no DDS, no wall-clock timing (but the tests marked serial)
@@ -85,6 +86,51 @@ def test_compiled_run_matches_numpy_reference(over: list[str]) -> None:
         assert a.min_separation_run < s.formation.spacing
     if s.faults.leader_silent:
         assert {2, 3} & set(np.unique(a.modes).tolist())
+
+
+# every per-vehicle path of the physics loop: wind gusts, motor lag and a fault, sensors and
+# their filters, the battery, the safety filter, in 3D around the neighbour search's size
+THREADED = ["followers=300", "formation.plane='3d'", "formation.radius=12",
+            "initial.layout='random'", "initial.radius=30", "initial.jitter=2", "duration=0.6",
+            "output.record_rate=50", "wind.gusts='moderate'", "wind.seed=3",
+            "motors.time_constant=0.02",
+            "faults.motor=[{vehicle=7, motor=2, effectiveness=0.7, at=0.2}]",
+            "sensors.enabled=true", "energy.enabled=true", "formation.safety='cbf'"]
+
+
+def _runs_on(over: list[str], threads: int):
+    s = load("paper-fig3", [*over, f"physics.threads={threads}"])
+    assert threads_for(s) == threads  # the machine has the cores (Numba's NUMBA_NUM_THREADS)
+    return simulate(s)
+
+
+def _assert_identical(a, b) -> None:
+    assert a.exit_status == b.exit_status == "completed"
+    for name in ("times", "states", "reference", "modes", "radius_error", "prediction_error",
+                 "lyapunov", "attitude_error", "separation", "battery", "leader_age"):
+        assert np.array_equal(getattr(a, name), getattr(b, name)), name
+    for name in ("min_separation_run", "prediction_error_max", "sigma_max", "sigma_rate_max",
+                 "safety", "estimation"):
+        assert getattr(a, name) == getattr(b, name), name
+
+
+@pytest.mark.slow
+def test_two_threads_fly_the_same_states_as_one() -> None:
+    """physics.threads = 2 spreads the vehicles' physics steps over two threads: every
+    record and extreme of the run is the one-thread run's, bit for bit (the target is 1e-12;
+    each vehicle writes only its own rows, in its own order)."""
+    a, b = _runs_on(THREADED, 1), _runs_on(THREADED, 2)
+    _assert_identical(a, b)
+    assert a.estimation["position_error_rms"] > 0.0 and a.battery.shape[2] > 0
+    assert a.states[-1, 8, 2] != b.states[0, 8, 2]  # the vehicles flew
+
+
+@pytest.mark.slow
+def test_a_user_rate_law_on_two_threads_flies_the_same_states() -> None:
+    """The copy of the loops compiled for a user rate law, threaded, gives the one-thread
+    copy's states bit for bit."""
+    over = [*THREADED[:7], "control.rate_controller='skyflock.control.pid:PidLaw'"]
+    _assert_identical(_runs_on(over, 1), _runs_on(over, 2))
 
 
 @pytest.mark.serial

@@ -31,10 +31,14 @@ except ImportError:  # pragma: no cover - not on Windows: processes then compile
 
 try:
     import numba
+    from numba.typed import List as _List
 
     HAVE_NUMBA = True
+    prange: Any = numba.prange  # a loop a function compiled with parallel=True spreads
 except ImportError:  # pragma: no cover - every law still runs, uncompiled
     HAVE_NUMBA = False
+    _List = list
+    prange = range
 
 KEEP_CACHES = 3  # digest folders kept (other checkouts or versions may share the base)
 PACKAGE_ROOT = Path(__file__).resolve().parent
@@ -79,12 +83,14 @@ if HAVE_NUMBA:
 
 
 @contextlib.contextmanager
-def compiling_once() -> Iterator[None]:
-    """Processes started together compile the cache one at a time: the first compiles, the
-    others wait and load what it wrote, instead of each compiling the same functions at once
-    (three agents on two cores: each three times slower). Once one process has been through
-    (a ``warm`` file in the cache folder), the others load side by side without waiting."""
-    done = CACHE_DIR / "warm"
+def compiling_once(what: str = "agents") -> Iterator[None]:
+    """Processes started together compile the cache of ``what`` one at a time: the first
+    compiles, the others wait and load what it wrote, instead of each compiling the same
+    functions at once (three agents on two cores: each three times slower; and a cached
+    function that calls a parallel one, written by two processes at once, crashes the next
+    process that loads it: Numba issue 4807). Once one process has been through (a
+    ``warm-<what>`` file in the cache folder), the others load side by side without waiting."""
+    done = CACHE_DIR / f"warm-{what}"
     if fcntl is None or not HAVE_NUMBA or done.exists():
         yield
         return
@@ -130,6 +136,18 @@ def njit(*args: Any, **kwargs: Any) -> Any:
     return compile_here(args[0]) if args and callable(args[0]) else compile_here
 
 
+def set_threads(n: int) -> int:
+    """Run the ``prange`` loops on ``n`` threads (0: every core Numba sees, at most its
+    ``NUMBA_NUM_THREADS``); returns how many."""
+    if not HAVE_NUMBA:
+        return 1
+    config: Any = numba.config  # its settings are set at run time, from the environment
+    most = int(config.NUMBA_NUM_THREADS)
+    n = most if n <= 0 else min(n, most)
+    numba.set_num_threads(n)
+    return n
+
+
 def typed_list(items: list[Any]) -> Any:
     """A ``numba.typed.List`` of ``items`` (a plain list without Numba)."""
     if not HAVE_NUMBA:
@@ -142,7 +160,7 @@ def typed_list(items: list[Any]) -> Any:
 def recompiled(f: Any, replace: dict[str, Any], cache: Path | None) -> Any:
     """A second compiled copy of the njit function ``f`` whose globals ``replace`` rebinds
     (a law the copy calls instead of the one ``f`` calls), cached in its own folder (None:
-    not cached, for a copy that calls Python)."""
+    not cached, for a copy that calls Python); parallel (``prange`` on threads) if ``f`` is."""
     py = f.py_func
     g = dict(py.__globals__)
     g.update(replace)
@@ -151,13 +169,14 @@ def recompiled(f: Any, replace: dict[str, Any], cache: Path | None) -> Any:
     if not HAVE_NUMBA:
         copy.py_func = copy  # type: ignore[attr-defined]  # as a Numba dispatcher has
         return copy
+    parallel = bool(getattr(f, "targetoptions", {}).get("parallel", False))
     if cache is None:
-        return numba.njit(cache=False, error_model="numpy")(copy)
+        return numba.njit(cache=False, error_model="numpy", parallel=parallel)(copy)
     config: Any = numba.config  # its settings are set at run time, from the environment
     saved = config.CACHE_DIR
     config.CACHE_DIR = str(cache)
     try:
-        return numba.njit(cache=True, error_model="numpy")(copy)
+        return numba.njit(cache=True, error_model="numpy", parallel=parallel)(copy)
     finally:
         config.CACHE_DIR = saved
 
@@ -176,4 +195,14 @@ def python_bridge(f: Callable[..., Any], sample: Any) -> Any:
     return numba.njit(cache=False, error_model="numpy")(call)
 
 
-__all__ = ["CACHE_DIR", "HAVE_NUMBA", "njit", "recompiled", "source_digest", "typed_list"]
+@njit(cache=True)
+def boxed(x):
+    """``x`` as the one item of a typed list: a record a ``prange`` loop can read (Numba
+    0.68 passes records nested in records to a parallel loop's threads only so)."""
+    out = _List()
+    out.append(x)
+    return out
+
+
+__all__ = ["CACHE_DIR", "HAVE_NUMBA", "boxed", "njit", "prange", "recompiled", "set_threads",
+           "source_digest", "typed_list"]

@@ -28,6 +28,10 @@ from ..formation.potentials import FormationParams
 @dataclass(frozen=True)
 class PhysicsParams:
     rate: float = 1000.0  # physics and inner-loop (attitude, L1) rate [Hz]
+    # threads stepping the vehicles between outer ticks in a whole-swarm run (the same states
+    # whatever the number): 0 = every core for a swarm of sim.plugins.THREADS_FROM vehicles
+    # or more (one thread below), 1 = one thread, N = N threads (at most the cores)
+    threads: int = 0
 
 
 @dataclass(frozen=True)

@@ -375,6 +375,7 @@ RULES: dict[str, Any] = {
     "vehicle.motor_force_max": Num(0.0, 1e4, lo_open=True),
     # [physics]
     "physics.rate": Num(100.0, 100_000.0),
+    "physics.threads": Num(0, 1024, integer=True),
     # [control]
     "control.rate_controller": LawName(("l1", "baseline", "pid")),
     "rate_params": FreeTable(),

@@ -85,6 +85,8 @@ def _why_unused(s: Scenario, key: str, mode: str | None) -> str | None:
         return f"dds.qos = {s.dds.qos!r} (the [qos] table is the 'custom' profile)"
     if section == "ros2" and name != "enabled" and not s.ros2.enabled:
         return "ros2.enabled = false"
+    if mode == "distributed" and key == "physics.threads":
+        return "'skyflock launch' and 'agent' (each process steps its one vehicle)"
     if mode == "distributed" and key == "ros2.realtime":
         return "'skyflock launch' and 'agent' (agents always fly at the wall clock's pace)"
     if key == "dds.pki_dir" and s.dds.security == "none":

@@ -39,6 +39,7 @@ from ..control import analyse
 from ..control.modes import Mode
 from ..dynamics import EULER, POS, RATES, VEL
 from ..dynamics.battery import SAMPLE_NAMES
+from ..jit import compiling_once
 from ..scenarios.model import Scenario
 from ..trajectories import Trajectory
 from .inner_loop import (
@@ -50,7 +51,7 @@ from .inner_loop import (
 )
 from .neighbours import Grid, near_per_receiver, repulsion_per_receiver
 from .outer_loop import SafetyBuffers, outer_params, peer_states
-from .plugins import loops_for, user_laws
+from .plugins import Loops, loops_for, threads_for, user_laws
 from .result import Result, close_transport, comm_summary
 from .ros2_link import run_bridge
 from .setup import build_trajectory, initial_state, step_counts
@@ -160,6 +161,14 @@ def _external_view(ib: InnerBuffers, ob: OuterBuffers, transport: Transport, t: 
                           sg.reach, ob.near, ob.near_count)
 
 
+def _compile_once(loops: Loops, args: tuple) -> None:
+    """Compile (or load) the run's loop with the run's own argument types, one process at a
+    time (``jit.compiling_once``): ``args`` ask for no tick (``max_ticks`` = 0), so the call
+    returns at once and changes nothing."""
+    with compiling_once(loops.name):
+        loops.run_ticks(*args)
+
+
 def _tick_params(s: Scenario, transport: Transport) -> TickParams:
     _, steps, outer_div, rec_div = step_counts(s)
     silent = s.faults.leader_silent or (math.inf, math.inf)
@@ -168,7 +177,8 @@ def _tick_params(s: Scenario, transport: Transport) -> TickParams:
     return TickParams(inner=inner_params(s), outer=outer_params(s), steps=steps,
                       outer_div=outer_div, rec_div=rec_div, silent_start=float(silent[0]),
                       silent_end=float(silent[1]),
-                      ground=s.ground.height if s.ground.enabled else -math.inf)
+                      ground=s.ground.height if s.ground.enabled else -math.inf,
+                      threads=threads_for(s) > 1)
 
 
 def _bad_torque(s: Scenario, ib: InnerBuffers, t: float) -> str:
@@ -246,12 +256,14 @@ def simulate(s: Scenario, transport: Transport | None = None,
     ib, ob = inner_buffers(s, initial_state(s, traj)), _outer_buffers(s)
     rec = _records(0, s.vehicles, s.followers, len(SAMPLE_NAMES) if s.energy.enabled else 0)
     ideal = isinstance(transport, IdealTransport)
-    loops, user = loops_for(s), user_laws(s, ib.state)
+    loops, user = loops_for(s, p.threads), user_laws(s, ib.state)
     chunk = max(1, CHUNK_VEHICLE_STEPS // (s.vehicles * p.outer_div)) if ideal else 1
     ros = run_bridge(s, dds_domain_open=not ideal)
     chunk = ros.every if ros is not None and ideal else chunk  # a chunk per ROS 2 message
     exit_status = "completed"
     checkpoints = _Checkpoints(checkpoint, checkpoint_every)
+    _compile_once(loops, (p, user, _references(traj, 0, chunk, p.outer_div, p.steps, dt), 0,
+                          not ideal, ib, ob, rec))
     try:
         while True:
             k = int(ob.step[S_STEP])

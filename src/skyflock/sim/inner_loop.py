@@ -68,7 +68,7 @@ from ..dynamics.sensors import (
     source_sample,
 )
 from ..dynamics.wind import WindModel, initial_gusts, rng_states, wind_model, wind_step
-from ..jit import njit, typed_list
+from ..jit import boxed, njit, prange, typed_list
 from ..plugins import is_spec
 from ..scenarios.model import Scenario
 from ..vec3 import ZERO, Vec3, add, dot, row, store, store_row, sub, vec
@@ -78,6 +78,8 @@ RATE_L1, RATE_BASELINE, RATE_PID, RATE_USER = 0, 1, 2, 3
 RATE_LAWS = {"l1": RATE_L1, "baseline": RATE_BASELINE, "pid": RATE_PID}
 F_APPLIED, F_SIGMA_PREV, F_BAD_TORQUE = range(3)  # the flags: see InnerBuffers
 E_POS, E_VEL, E_ATT, E_COUNT = range(4)  # the estimation error sums: see InnerBuffers
+SCRATCH_PAD = 16  # [doubles] two cache lines
+THREAD_CHUNKS = 64  # runs of consecutive vehicles the threads share out (inner_steps_threads)
 
 
 class NoUserLaw(NamedTuple):
@@ -142,7 +144,7 @@ class InnerBuffers(NamedTuple):
     imu: Array  # (N, 6) the held IMU sample: gyro [rad/s], accelerometer [m/s^2] (body)
     sensor_bias: Array  # (N, 6) the true gyro and accelerometer biases
     sensor_rng: NDArray[np.uint64]  # (N,) each vehicle's sensor noise generator state
-    est_err: Array  # (4,) sums over vehicles and steps of |p^ - p|^2, |v^ - v|^2,
+    est_err: Array  # (N, 4) each vehicle's sums over its steps of |p^ - p|^2, |v^ - v|^2,
     #                 |eta2^ - eta2|^2 (wrapped), and their count
     battery: Array  # (N, BATTERY_COLUMNS) each pack's state and sample (dynamics/battery.py)
 
@@ -197,7 +199,7 @@ def inner_buffers(s: Scenario, state: Array, first_id: int = 0) -> InnerBuffers:
         rng=rng, motor=np.full((n, 4), s.vehicle.hover_thrust / 4.0), fault_step=fault_step,
         fault_eff=fault_eff, clock=np.zeros(1, dtype=np.int64),
         est=np.array(state, dtype=float), bias_hat=z.copy(), imu=np.zeros((n, IMU_STATES)),
-        sensor_bias=initial_biases(s.sensors, srng), sensor_rng=srng, est_err=np.zeros(4),
+        sensor_bias=initial_biases(s.sensors, srng), sensor_rng=srng, est_err=np.zeros((n, 4)),
         battery=battery_rows(s.battery, n),
     )
 
@@ -292,40 +294,60 @@ def _sense_correct(p, x, rng, est, bias_hat, err, v, clock):
     err[E_COUNT] += 1.0
 
 
-# long: one physics step of every vehicle (controller on the estimate, allocation, motors,
-# wind, energy, RK4, sensors) in one loop, every array taken out of the records once at its
-# top (see the docstring)
 @njit(cache=True)
-def inner_steps(p, b, rate_user, n_steps, advance_last):
-    """Advance the swarm by ``n_steps`` physics steps (the last one only controlled, not
-    integrated, unless ``advance_last``); returns the largest |x~|_inf [rad/s], |sigma|
-    [rad/s^2] and |d sigma/dt| [rad/s^3] of the steps. ``rate_user``: (gains, states) of a
-    user rate controller (``user_rate``).
+def _scratch():
+    """The laws' scratch (k1 (12,), work (4, 12)), aliasing no input, in one buffer padded
+    by SCRATCH_PAD doubles on each side: another thread's scratch, allocated just before or
+    after, never shares a cache line with it (that measured as slow as one thread)."""
+    buf = np.empty(2 * SCRATCH_PAD + 60)
+    k1 = buf[SCRATCH_PAD:SCRATCH_PAD + 12]
+    work = buf[SCRATCH_PAD + 12:SCRATCH_PAD + 60].reshape((4, 12))
+    return k1, work
 
-    The records' arrays are taken out once, here: an array read out of a tuple inside the
-    loop is reference-counted at every use, which measured ten times slower.
+
+# long: the physics steps of a run of vehicles (controller on the estimate, allocation,
+# motors, wind, energy, RK4, sensors) in one loop, every array taken out of the records once
+# at its top (see the docstring)
+@njit(cache=True)
+def vehicles_steps(p, b, rate_user, vehicles, n_steps, advance_last, start, out):
+    """The ``n_steps`` physics steps of each vehicle v in ``range(*vehicles)``, one vehicle
+    after the other (the last step only controlled, not integrated, unless
+    ``advance_last``). ``start`` = (a step has run before, sigma_prev holds the last step's,
+    the physics step ``clock``) at the first; ``out`` = (diag (N, 3): each vehicle's largest
+    |x~|_inf [rad/s], |sigma| [rad/s^2] and |d sigma/dt| [rad/s^3] of the steps; stopped
+    (N,): the step at which its user rate law gave a non-finite torque (it stops there),
+    else ``n_steps``).
+
+    The records' arrays are taken out once, here, for the whole run of vehicles: an array
+    read out of a tuple inside the loop is reference-counted at every use, which measured
+    ten times slower (and with threads, every count is an atomic operation on a cache line
+    both cores share).
     """
     state, inertia, thrust, euler_des = b.state, b.inertia, b.thrust, b.euler_des
-    applied, sigma_prev, flags = b.applied, b.sigma_prev, b.flags
+    applied, sigma_prev = b.applied, b.sigma_prev
     x_hat, theta, sigma, u, x_tilde, tau_l1 = b.ctrl
     integral, accel, rate_prev, tau_pid = b.pid
     user_gains, user = rate_user
     first_xt, first_th, first_sh, first_sg = (b.first_x_tilde, b.first_theta,
                                               b.first_sigma_hat, b.first_sigma)
-    gust, rng, motor, fault_step, fault_eff, clock = (b.gust, b.rng, b.motor, b.fault_step,
-                                                      b.fault_eff, b.clock)
-    est, bias_hat, imu, sbias, srng, est_err = (b.est, b.bias_hat, b.imu, b.sensor_bias,
-                                                b.sensor_rng, b.est_err)
-    sensing, battery = p.sensors.on, b.battery
-    k1, work = np.empty(12), np.empty((4, 12))  # scratch of the laws, aliasing no input
-    pe_max = sig_max = sig_rate_max = 0.0
-    for step in range(n_steps):
-        first, has_applied = step == 0, flags[F_APPLIED] != 0
-        integrate = advance_last or step < n_steps - 1
-        for v in range(state.shape[0]):
-            x, applied_v = state[v], row(applied, v)
-            seen = est[v] if sensing else x  # what the controllers know of the state
-            rates = (seen[9], seen[10], seen[11])
+    gust, rng, motor, fault_step, fault_eff = b.gust, b.rng, b.motor, b.fault_step, b.fault_eff
+    est, bias_hat, imu, sbias, srng = b.est, b.bias_hat, b.imu, b.sensor_bias, b.sensor_rng
+    sensing, battery, est_err = p.sensors.on, b.battery, b.est_err
+    had_applied, had_sigma, clock = start
+    diags, stopped = out
+    k1, work = _scratch()
+    for v in range(vehicles[0], vehicles[1]):
+        # x is a copy, written back after the steps, and the diagnostics are scalars: a view
+        # of a swarm array counts a reference on the array at each use, and with threads
+        # those counts are atomic operations on one cache line both cores write (measured
+        # as slow as one thread)
+        x, err, stopped[v] = state[v].copy(), est_err[v], n_steps
+        pe_max = sig_max = sig_rate_max = 0.0
+        seen = est[v] if sensing else x  # what the controllers know of the state
+        for step in range(n_steps):
+            first, has_applied = step == 0, had_applied or step > 0
+            integrate = advance_last or step < n_steps - 1
+            applied_v, rates = row(applied, v), (seen[9], seen[10], seen[11])
             rr = rate_reference(seen, row(euler_des, v), p.cascade)
             if p.rate_law == RATE_L1:
                 if first:
@@ -340,12 +362,11 @@ def inner_steps(p, b, rate_user, n_steps, advance_last):
                                      rates, rr, applied_v, has_applied)
                 _write_pid(integral, accel, rate_prev, tau_pid, v, pc)
             elif p.rate_law == RATE_USER:
-                us, tau = user_rate_update(user_gains, user[v], rates, rr, applied_v,
-                                           has_applied)
+                us, tau = user_rate_update(user_gains, user[v], rates, rr, applied_v, has_applied)
                 user[v] = us
                 if not _finite3(tau):
-                    flags[F_BAD_TORQUE] = v + 1  # stop here: the run says which and when
-                    return pe_max, sig_max, sig_rate_max
+                    stopped[v] = step  # stop here: the run says which and when
+                    break
             else:
                 tau = baseline_update(p.baseline, rates, rr)
             if first:
@@ -355,7 +376,7 @@ def inner_steps(p, b, rate_user, n_steps, advance_last):
             store_row(applied, v, applied_v)
             given, forces = applied_v, cmd
             if p.motors_on:  # what the motors give
-                forces = motor_forces(p.motors, cmd, motor, v, clock[0], fault_step, fault_eff,
+                forces = motor_forces(p.motors, cmd, motor, v, clock + step, fault_step, fault_eff,
                                       integrate)
                 given, thr, om = mix(forces, p.quad)
             torque, iv = add(given, p.disturbance), row(inertia, v)
@@ -364,22 +385,80 @@ def inner_steps(p, b, rate_user, n_steps, advance_last):
                 power = electrical_power(p.energy, forces, axial_speed(x, wind))
                 battery_step(p.battery, battery, v, power, p.dt, integrate, first)
             derivative(x, thr, torque, om, iv, wind, p.quad, k1)
-            sn, dn = _sigma_terms(p.l1, k1, applied_v, sigma_prev, v, first,
-                                  flags[F_SIGMA_PREV] != 0 or not first, first_sg)
+            sn, dn = _sigma_terms(p.l1, k1, applied_v, sigma_prev, v, first, had_sigma or not first,
+                                  first_sg)
             sig_max, sig_rate_max = max(sig_max, sn), max(sig_rate_max, dn)
             if integrate:
                 if sensing:  # the IMU reads the step's start, the estimate moves with it
-                    if clock[0] % p.sensors.imu_div == 0:
+                    if (clock + step) % p.sensors.imu_div == 0:
                         imu_sample(p.sensors, x, (k1[3], k1[4], k1[5]), sbias, imu, srng, v)
                     estimate_predict(p.estimator, est, bias_hat, imu, v)
                 rk4_step(x, k1, thr, torque, om, iv, wind, p.quad, p.dt, work)
                 if sensing:
-                    _sense_correct(p, x, srng, est, bias_hat, est_err, v, clock[0] + 1)
-        if integrate:
-            clock[0] += 1
-        flags[F_APPLIED] = 1
-        flags[F_SIGMA_PREV] = 1
-    return pe_max, sig_max, sig_rate_max
+                    _sense_correct(p, x, srng, est, bias_hat, err, v, clock + step + 1)
+        state[v] = x
+        diags[v, 0], diags[v, 1], diags[v, 2] = pe_max, sig_max, sig_rate_max
+
+
+@njit(cache=True)
+def _steps_start(b):
+    """Per-vehicle scratch of a call of :func:`inner_steps`: the diagnostics (N, 3), the
+    step each vehicle stopped at (N,), and the ``start`` of :func:`vehicles_steps`."""
+    n = b.state.shape[0]
+    start = (b.flags[F_APPLIED] != 0, b.flags[F_SIGMA_PREV] != 0, b.clock[0])
+    return np.zeros((n, 3)), np.empty(n, dtype=np.int64), start
+
+
+@njit(cache=True)
+def _steps_end(b, n_steps, advance_last, diag, stopped):
+    """After every vehicle's steps: the flags and clock advance, a user law's non-finite
+    torque is reported (the vehicle that gave one first, at the earliest step), and the
+    call's largest |x~|_inf, |sigma| and |d sigma/dt| are returned."""
+    b.flags[F_APPLIED] = 1
+    b.flags[F_SIGMA_PREV] = 1
+    b.clock[0] += n_steps if advance_last else n_steps - 1
+    first = n_steps
+    for v in range(stopped.shape[0]):
+        if stopped[v] < first:
+            first = stopped[v]
+            b.flags[F_BAD_TORQUE] = v + 1  # the run stops here and says which and when
+    if stopped.shape[0] == 0:
+        return 0.0, 0.0, 0.0
+    return diag[:, 0].max(), diag[:, 1].max(), diag[:, 2].max()
+
+
+@njit(cache=True)
+def inner_steps(p, b, rate_user, n_steps, advance_last):
+    """Advance the swarm by ``n_steps`` physics steps (the last one only controlled, not
+    integrated, unless ``advance_last``) on one thread; returns the largest |x~|_inf
+    [rad/s], |sigma| [rad/s^2] and |d sigma/dt| [rad/s^3] of the steps. ``rate_user``:
+    (gains, states) of a user rate controller (``user_rate``).
+
+    Between two outer ticks the vehicles are independent: each runs its steps alone
+    (:func:`vehicles_steps`) and writes only its own rows, so :func:`inner_steps_threads`,
+    the same loop spread over threads, gives the same states bit for bit.
+    """
+    diag, stopped, start = _steps_start(b)
+    vehicles_steps(p, b, rate_user, (0, stopped.shape[0]), n_steps, advance_last, start,
+                    (diag, stopped))
+    return _steps_end(b, n_steps, advance_last, diag, stopped)
+
+
+@njit(cache=True, parallel=True)
+def inner_steps_threads(p, b, rate_user, n_steps, advance_last):
+    """:func:`inner_steps` with the vehicles spread over Numba's threads (``prange``), in
+    THREAD_CHUNKS runs of consecutive vehicles."""
+    diag, stopped, start = _steps_start(b)
+    # a parallel loop cannot take records nested in records (Numba 0.68 refuses them as
+    # arguments of the threads' function): it takes them boxed in one-item typed lists
+    pb, bb, ub = boxed(p), boxed(b), boxed(rate_user)
+    n = stopped.shape[0]
+    chunks = min(n, THREAD_CHUNKS)
+    for c in prange(chunks):
+        c64 = np.int64(c)  # unsigned here: the laws index with int64
+        vehicles_steps(pb[0], bb[0], ub[0], (c64 * n // chunks, (c64 + 1) * n // chunks),
+                        n_steps, advance_last, start, (diag, stopped))
+    return _steps_end(b, n_steps, advance_last, diag, stopped)
 
 
 @njit(cache=True)
@@ -411,8 +490,10 @@ def attitude_errors(state, euler_des, n, att):
 
 
 def estimation_errors(err: Array) -> dict[str, float]:
-    """The RMS errors of the estimates from the sums ``InnerBuffers.est_err``: position [m],
-    velocity [m/s] (norms of the 3-vectors) and attitude [rad] (of the Euler angle errors)."""
+    """The RMS errors of the estimates over every vehicle and step, from the sums
+    ``InnerBuffers.est_err`` (N, 4): position [m], velocity [m/s] (norms of the 3-vectors)
+    and attitude [rad] (of the Euler angle errors)."""
+    err = np.asarray(err, dtype=float).reshape(-1, E_COUNT + 1).sum(axis=0)
     n = max(float(err[E_COUNT]), 1.0)
     return {"position_error_rms": math.sqrt(err[E_POS] / n),
             "velocity_error_rms": math.sqrt(err[E_VEL] / n),

@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import Any, NamedTuple
 
 from ..control.plugins import compilable
-from ..jit import CACHE_DIR, HAVE_NUMBA, njit, python_bridge, recompiled
+from ..jit import CACHE_DIR, HAVE_NUMBA, boxed, njit, python_bridge, recompiled, set_threads
 from ..plugins import PluginError
 from ..scenarios.model import Scenario
 from . import inner_loop, outer_loop, tick_loop
@@ -32,11 +32,24 @@ class Loops(NamedTuple):
     run_ticks: Any  # sim.tick_loop.run_ticks or its copy
     follower_commands: Any  # sim.outer_loop.follower_commands or its copy (agents)
     leader_command: Any  # sim.outer_loop.leader_command or its copy (agents)
+    name: str  # "builtin", or the cache folder of the copies
 
 
 BUILTIN = Loops(inner_loop.inner_steps, tick_loop.run_ticks, outer_loop.follower_commands,
-                outer_loop.leader_command)
+                outer_loop.leader_command, "builtin")
 _MADE: dict[tuple[str, ...], Loops] = {}
+# [vehicles] with physics.threads = 0, a swarm this large steps on every core: below it,
+# waking the threads at every outer tick costs more than it saves
+THREADS_FROM = 256
+
+
+def threads_for(s: Scenario) -> int:
+    """How many threads step the vehicles of ``s`` between outer ticks (``physics.threads``),
+    set for the calling thread's compiled loops."""
+    n = s.physics.threads
+    if n == 1 or (n == 0 and s.vehicles < THREADS_FROM):
+        return 1  # Numba's threads are not even started
+    return set_threads(n)
 
 
 def _digest(law: Any) -> str:
@@ -70,20 +83,30 @@ def _rate_update(rate: Any, gains: Any) -> Any:
     return python_bridge(rate.update, (sample[0], tuple(float(v) for v in sample[1])))
 
 
-def _make(rate: Any, rate_gains: Any, shape: Any, position: Any, cache: Path | None) -> Loops:
+# long: one copy per kind of user law, each a few lines
+def _make(rate: Any, rate_gains: Any, shape: Any, position: Any, cache: Path | None,
+          threads: bool) -> Loops:
     """Copies of the loops calling the user rate law ``rate``, formation law ``shape`` and
     position controller ``position`` (None: the built-in), cached in ``cache`` (not cached if
-    they call Python)."""
+    they call Python); ``threads``: with the vehicles' physics steps on Numba's threads."""
     steps, commands = inner_loop.inner_steps, outer_loop.follower_commands
     leader = outer_loop.leader_command
     ticks: dict[str, Any] = {}
     outer: dict[str, Any] = {}
     if rate is not None:
         update = _rate_update(rate, rate_gains)
-        if not compilable(rate, rate_gains):
-            cache = None  # a copy that calls Python is not cached
-        steps = recompiled(steps, {"user_rate_update": update}, cache)
-        ticks["inner_steps"] = steps
+        threads = threads and compilable(rate, rate_gains)  # Python's laws: one thread (GIL)
+        cache = cache if compilable(rate, rate_gains) else None  # calls Python: not cached
+        vehicle = {"vehicles_steps": recompiled(inner_loop.vehicles_steps,
+                                                {"user_rate_update": update}, cache)}
+        steps = recompiled(steps, vehicle, cache)
+        physics = {"inner_steps": steps, "inner_steps_threads": steps}
+        if threads:  # boxed() too: a function cached beside the built-ins must never see a
+            # user law's types (its cache index would then name the law's module)
+            physics["inner_steps_threads"] = recompiled(
+                inner_loop.inner_steps_threads,
+                {**vehicle, "boxed": recompiled(boxed, {}, cache)}, cache)
+        ticks["_physics"] = recompiled(tick_loop._physics, physics, cache)
     if shape is not None:
         commands = recompiled(commands, {"user_formation_pull": _compiled(shape.pull, "pull")},
                               cache)
@@ -97,22 +120,25 @@ def _make(rate: Any, rate_gains: Any, shape: Any, position: Any, cache: Path | N
         outer["leader_command"] = leader
     if outer:
         ticks["_outer_tick"] = recompiled(tick_loop._outer_tick, outer, cache)
-    return Loops(steps, recompiled(tick_loop.run_ticks, ticks, cache), commands, leader)
+    return Loops(steps, recompiled(tick_loop.run_ticks, ticks, cache), commands, leader,
+                 cache.name if cache is not None else "uncached")
 
 
-def loops_for(s: Scenario) -> Loops:
-    """The loops that fly ``s`` (copies compiled with its user laws, if it names any)."""
+def loops_for(s: Scenario, threads: bool = False) -> Loops:
+    """The loops that fly ``s`` (copies compiled with its user laws, if it names any);
+    ``threads``: a run whose physics steps go on Numba's threads (:func:`threads_for`)."""
     rate, rate_gains = user_law(s)
     shape, _ = outer_loop.user_formation_law(s)
     position, _ = outer_loop.user_position_law(s)
     if rate is None and shape is None and position is None:
         return BUILTIN
+    threads = threads and rate is not None  # only the user rate law's copy differs
     key = (s.control.rate_controller, _digest(rate), s.formation.law, _digest(shape),
-           s.control.position_controller, _digest(position))
+           s.control.position_controller, _digest(position), "threads" if threads else "-")
     if key not in _MADE:
         digest = hashlib.sha256("|".join(key).encode()).hexdigest()[:16]
         _MADE[key] = _make(rate, rate_gains, shape, position,
-                           CACHE_DIR / f"user-laws-{digest}")
+                           CACHE_DIR / f"user-laws-{digest}", threads)
     return _MADE[key]
 
 

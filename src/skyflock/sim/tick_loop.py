@@ -27,6 +27,7 @@ from .inner_loop import (
     InnerParams,
     attitude_errors,
     inner_steps,
+    inner_steps_threads,
     l1_terms,
     set_acceleration,
 )
@@ -54,6 +55,7 @@ class TickParams(NamedTuple):
     silent_start: float  # the ideal transport's leader is silent in [start, end) [s]
     silent_end: float
     ground: float  # z of the ground plane [m]; -inf: no ground
+    threads: bool  # the physics steps on Numba's threads (the same states as on one)
 
 
 class OuterBuffers(NamedTuple):
@@ -240,6 +242,15 @@ def _totals(ob, pe, smax, srate):
     ob.totals[T_SIGMA_RATE] = max(ob.totals[T_SIGMA_RATE], srate)
 
 
+@njit(cache=True)
+def _physics(p, ib, rate_user, n_steps, advance_last):
+    """The physics steps to the next tick or record: on Numba's threads (``p.threads``) or
+    on this one, the same states either way."""
+    if p.threads:
+        return inner_steps_threads(p.inner, ib, rate_user, n_steps, advance_last)
+    return inner_steps(p.inner, ib, rate_user, n_steps, advance_last)
+
+
 @njit(cache=True, nogil=True)  # nogil: the outputs' libraries import in a thread meanwhile
 def run_ticks(p, user, refs, max_ticks, external, ib, ob, rec):
     """Run from step ``ob.step[S_STEP]`` for at most ``max_ticks`` outer ticks (``refs``
@@ -282,8 +293,8 @@ def run_ticks(p, user, refs, max_ticks, external, ib, ob, rec):
                 sep = _separation(p, ib.state, ob)
             _record_before(p, shape_gains, n, (t, ref_pos, sep if nf > 1 else math.inf), ib, ob,
                            rec)
-        pe, smax, srate = inner_steps(p.inner, ib, (rate_gains, rate_states),
-                                      1 if last else nxt_k - k, not last)
+        pe, smax, srate = _physics(p, ib, (rate_gains, rate_states), 1 if last else nxt_k - k,
+                                   not last)
         _totals(ob, pe, smax, srate)
         if ib.flags[F_BAD_TORQUE] != 0:
             return BAD_TORQUE
