@@ -90,7 +90,7 @@ def _outer_buffers(s: Scenario) -> OuterBuffers:
     f3 = np.zeros((nf, 3))
     totals = np.zeros(6)
     totals[T_MIN_SEP] = totals[T_LAST_SEP] = math.inf
-    sb = SafetyBuffers(nf)
+    sb = SafetyBuffers(nf if s.formation.safety == "cbf" else 0)  # 1.3 kB a follower: if used
     return OuterBuffers(
         a_des=np.zeros((n, 3)), modes=modes, yaw=np.full(n, math.radians(s.leader.yaw_deg)),
         lost=np.zeros(nf, dtype=bool), hold=f3.copy(), leader=np.zeros(10), lp=f3.copy(),

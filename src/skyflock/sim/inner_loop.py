@@ -185,9 +185,12 @@ def inner_buffers(s: Scenario, state: Array, first_id: int = 0) -> InnerBuffers:
     z = np.zeros((n, 3))
     dt = 1.0 / s.physics.rate
     ids = np.arange(first_id, first_id + n, dtype=np.int64)
-    rng = rng_states(s.wind.seed, ids)
+    # each vehicle's streams (NumPy's SeedSequence, 10-20 us a vehicle: 4.5 s for 100,000),
+    # drawn only for what uses them
+    unused = np.zeros(n, dtype=np.uint64)
+    rng = rng_states(s.wind.seed, ids) if s.wind.turbulent else unused
     fault_step, fault_eff = fault_table(s.faults.motor, ids, dt)
-    srng = sensor_rng(s.sensors.seed, ids)
+    srng = sensor_rng(s.sensors.seed, ids) if s.sensors.enabled else unused.copy()
     return InnerBuffers(
         state=np.array(state, dtype=float), inertia=np.tile(
             s.vehicle.inertia * (1.0 + s.uncertainty.inertia), (n, 1)),
