@@ -16,7 +16,9 @@ import pytest
 ROOT = Path(__file__).resolve().parent.parent
 SECTIONS = {
     "paper-fig3, ideal: real-time factor", "paper-fig3, in-process DDS",
-    "followers, ideal, 1 kHz: vehicle-steps/s", "cost exponent", "memory per vehicle",
+    "followers, ideal, 1 kHz, 1 thread: vehicle-steps/s",
+    "followers, ideal, 1 kHz, 2 threads: vehicle-steps/s", "2 threads: real-time factor",
+    "cost exponent on 2 threads", "2-thread speedup", "cost exponent", "memory per vehicle",
     "DDS round trip p50", "DDS throughput", "launch,", "with formation.safety = 'cbf'",
     "timeseries.csv writer", "wind.gusts = 'moderate' and motors.time_constant",
     "run.mcap writer", "sensors.enabled (mocap", "energy.enabled = true", "sweep, local engine",
