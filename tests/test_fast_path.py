@@ -4,6 +4,7 @@ independent NumPy oracle (tests/oracle)."""
 from __future__ import annotations
 
 import math
+import threading
 
 import numpy as np
 import pytest
@@ -123,6 +124,18 @@ def test_two_threads_fly_the_same_states_as_one() -> None:
     _assert_identical(a, b)
     assert a.estimation["position_error_rms"] > 0.0 and a.battery.shape[2] > 0
     assert a.states[-1, 8, 2] != b.states[0, 8, 2]  # the vehicles flew
+
+
+def test_threads_only_from_the_main_thread() -> None:
+    """A run started from another thread (a thread pool, a Dask worker's threads) steps on
+    that one thread: Numba's workqueue layer ends the process when two threads launch
+    parallel loops at once."""
+    s = load("paper-fig3", [*THREADED, "physics.threads=2"])
+    seen: list[int] = []
+    t = threading.Thread(target=lambda: seen.append(threads_for(s)))
+    t.start()
+    t.join()
+    assert seen == [1] and threads_for(s) == 2
 
 
 @pytest.mark.slow

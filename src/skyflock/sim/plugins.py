@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import hashlib
 import inspect
+import threading
 from pathlib import Path
 from typing import Any, NamedTuple
 
@@ -45,10 +46,14 @@ THREADS_FROM = 256
 
 def threads_for(s: Scenario) -> int:
     """How many threads step the vehicles of ``s`` between outer ticks (``physics.threads``),
-    set for the calling thread's compiled loops."""
+    set for the calling thread's compiled loops. Only the main thread of a process uses
+    more than one: Numba's default threading layer (workqueue) ends the process when two
+    threads launch parallel loops at once (runs in a thread pool, a Dask worker's threads)."""
     n = s.physics.threads
     if n == 1 or (n == 0 and s.vehicles < THREADS_FROM):
         return 1  # Numba's threads are not even started
+    if threading.current_thread() is not threading.main_thread():
+        return 1  # the same states, on this thread
     return set_threads(n)
 
 
