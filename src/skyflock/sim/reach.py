@@ -15,13 +15,15 @@ figures; one that stays above the ground plane with the whole formation is requi
 
 from __future__ import annotations
 
+import functools
 import math
 import warnings
+from typing import Any
 
 import numpy as np
 
 from ..plugins import is_spec
-from ..scenarios.model import Scenario
+from ..scenarios.model import LeaderParams, Scenario
 from .setup import SetupError, build_trajectory
 
 MAX_SAMPLES = 20_000
@@ -30,15 +32,34 @@ PATH_KEY = {"hover": "leader.start", "line": "leader.velocity", "circle": "leade
             "goal": "leader.start"}
 
 
-def path_samples(s: Scenario) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """(t, p, v, a) of the leader's reference over the run, (n,) and (n, 3) arrays."""
-    traj = build_trajectory(s.leader, s.trajectory_params)
-    n = int(min(MAX_SAMPLES, math.floor(s.duration * s.control.outer_rate) + 1))
-    t = np.linspace(0.0, s.duration, max(n, 2))
+Samples = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+
+
+def path_samples(s: Scenario) -> Samples:
+    """(t, p, v, a) of the leader's reference over the run, (n,) and (n, 3) read-only
+    arrays. The same path over the same time is sampled once per process (a sweep checks
+    every run before the first starts, most of them on one path)."""
+    args = (s.leader, s.trajectory_params, s.duration, s.control.outer_rate)
+    try:
+        return _cached_samples(*args)
+    except TypeError:  # a user path's table holding a list: not hashable
+        return _samples(*args)
+
+
+def _samples(leader: LeaderParams, params: tuple[tuple[str, Any], ...], duration: float,
+             rate: float) -> Samples:
+    traj = build_trajectory(leader, params)
+    n = int(min(MAX_SAMPLES, math.floor(duration * rate) + 1))
+    t = np.linspace(0.0, duration, max(n, 2))
     p, v, a = (np.empty((len(t), 3)) for _ in range(3))
     for i, ti in enumerate(t):
         p[i], v[i], a[i] = traj.sample(float(ti))
+    for x in (t, p, v, a):
+        x.setflags(write=False)
     return t, p, v, a
+
+
+_cached_samples = functools.lru_cache(maxsize=8)(_samples)
 
 
 class BeyondReach(UserWarning):
