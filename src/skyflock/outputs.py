@@ -168,18 +168,25 @@ def write_checkpoint(res: Result, out: Path) -> None:
     write_json(out / "metrics.json", metrics)
 
 
-def preload(plots: bool = True) -> threading.Thread | None:
-    """Import matplotlib (about 0.5 s) for the figures in a thread started now, or None with
-    ``plots`` False: called before a run, the import goes on beside the compiled simulation,
-    which releases the GIL; write_outputs then finds it imported (pyarrow, 0.07 s, and mcap
-    are imported where they are used)."""
-    if not plots:
+def preload(plots: bool = True, arrow: bool = False) -> threading.Thread | None:
+    """Import, in a thread started now, matplotlib for the figures (``plots``: about 0.5 s)
+    and pyarrow for a Parquet file (``arrow``: pyarrow's first array imports pandas where it
+    is installed, 0.35 s); None when neither is asked for. Called before a run, the imports
+    go on beside the compiled simulation, which releases the GIL; the writers then find them
+    done (mcap is imported where it is used)."""
+    if not plots and not arrow:
         return None
 
     def imports() -> None:
-        # an ImportError is raised again, with its message, where the figures are drawn
-        with contextlib.suppress(ImportError):
-            from .plots import figures  # noqa: F401  (imports matplotlib)
+        # an ImportError is raised again, with its message, where the file is written
+        if plots:
+            with contextlib.suppress(ImportError):
+                from .plots import figures  # noqa: F401  (imports matplotlib)
+        if arrow:
+            with contextlib.suppress(ImportError):
+                import pyarrow
+
+                pyarrow.array([0.0])
 
     t = threading.Thread(target=imports, name="skyflock-preload", daemon=True)
     t.start()

@@ -13,7 +13,7 @@ from .tools import animate_after, animate_ready
 
 def run_command(args: argparse.Namespace) -> int:
     from .. import signals
-    from ..outputs import OutputError, preload, write_checkpoint, write_outputs
+    from ..outputs import OutputError, preload, series_kind, write_checkpoint, write_outputs
     from ..plots.animation import AnimationError
     from ..scenarios import ScenarioError, load
     from ..sim.runner import run
@@ -37,7 +37,8 @@ def run_command(args: argparse.Namespace) -> int:
     _l1_warning(scenario)
     total = scenario.duration * (1 + len(scenario.compare))
     bar, progress = _progress(total)
-    preload(plots=not args.no_plots)  # matplotlib's import, beside the run
+    # matplotlib's and pyarrow's imports, beside the run
+    preload(plots=not args.no_plots, arrow=series_kind(scenario) == "parquet")
     try:
         res = run(scenario, progress=progress,
                   checkpoint=lambda partial: write_checkpoint(partial, out),
