@@ -128,8 +128,8 @@ def test_two_threads_fly_the_same_states_as_one() -> None:
 
 def test_threads_only_from_the_main_thread() -> None:
     """A run started from another thread (a thread pool, a Dask worker's threads) steps on
-    that one thread: Numba's workqueue layer ends the process when two threads launch
-    parallel loops at once."""
+    that one thread: Numba's workqueue layer (its choice without OpenMP or TBB) ends the
+    process when two threads launch parallel loops at once."""
     s = load("paper-fig3", [*THREADED, "physics.threads=2"])
     seen: list[int] = []
     t = threading.Thread(target=lambda: seen.append(threads_for(s)))

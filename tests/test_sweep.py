@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import csv
 import json
+import os
 import signal
 import subprocess
 import sys
@@ -62,16 +63,17 @@ def _single_run(tmp_path: Path, overrides: list[str]) -> dict:
     return json.loads((out / "metrics.json").read_text())
 
 
-@needs_dask
 @needs_pyarrow
-def test_dask_sweep_row_equals_a_single_run(tmp_path: Path) -> None:
-    """On a 2-worker Dask LocalCluster, a row's metrics are bit-identical to skyflock run's
-    with the same overrides (seed included); the Parquet and CSV tables agree."""
+@pytest.mark.parametrize("engine", ["local", pytest.param("dask", marks=needs_dask)])
+def test_sweep_row_equals_a_single_run(tmp_path: Path, engine: str) -> None:
+    """On 2 workers (local: forked from the sweep; dask: a LocalCluster), a row's metrics are
+    bit-identical to skyflock run's with the same overrides (seed included); the Parquet and
+    CSV tables agree."""
     import pyarrow.parquet as pq
 
     out = tmp_path / "sw"
     p = _sweep(["paper-fig3", "--grid", "formation.radius=3,4", "--seeds", "2", *TINY,
-                "--engine", "dask", "--workers", "2", "--no-plots", "--out", str(out)])
+                "--engine", engine, "--workers", "2", "--no-plots", "--out", str(out)])
     assert p.returncode == 0, p.stdout + p.stderr
     rows = pq.read_table(out / "sweep.parquet").to_pylist()
     assert [(r["formation.radius"], r["seed"]) for r in rows] == [(3, 0), (3, 1), (4, 0), (4, 1)]
@@ -88,6 +90,86 @@ def test_dask_sweep_row_equals_a_single_run(tmp_path: Path) -> None:
     assert float(text["formation_radius_error_rms"]) == m["formation_radius_error_rms"]
     run_m = json.loads(next((out / "runs").glob("0003-*/metrics.json")).read_text())
     assert run_m["formation_radius_error_final"] == m["formation_radius_error_final"]
+
+
+PROBE = """
+import json, os, sys, threading
+from pathlib import Path
+from skyflock.experiments.sweep import SweepSpec, jobs, warm_job
+from skyflock.experiments.sweep_engines import EngineConfig, results, start_method
+
+def probe(job):
+    from skyflock.jit import thread_cap
+    from skyflock.sim import tick_loop
+    return {"loaded": len(tick_loop.run_ticks.signatures), "cap": thread_cap(),
+            "pid": os.getpid()}
+
+todo = jobs(SweepSpec("paper-fig3", seeds=(0, 1, 2, 3)), Path(sys.argv[1]))
+method = start_method()
+rows = [r for _, r in results(EngineConfig("local", 2), probe, todo, warm_job)]
+print(json.dumps({"method": method, "rows": rows}))
+"""
+
+
+def test_local_workers_are_forked_with_the_loop_loaded_and_a_share_of_the_cores(
+        tmp_path: Path) -> None:
+    """From a process with one thread, the pool's workers are forked once the first run's
+    loop is loaded: each starts with it loaded (no interpreter, import or cache load of its
+    own) and steps its physics on its share of the cores."""
+    p = subprocess.run([sys.executable, "-c", PROBE, str(tmp_path)], cwd=ROOT,
+                       capture_output=True, text=True, timeout=240)
+    assert p.returncode == 0, p.stderr
+    got = json.loads(p.stdout.splitlines()[-1])
+    assert got["method"] == "fork"
+    rows = got["rows"]
+    assert len(rows) == 4 and all(r["loaded"] >= 1 for r in rows), rows
+    assert {r["cap"] for r in rows} == {max(1, (os.cpu_count() or 1) // 2)}
+    assert len({r["pid"] for r in rows}) == 2
+
+
+FORK_CHECK = """
+import os, sys, threading
+import numpy as np
+from numba import njit, prange
+from skyflock.experiments.sweep_engines import start_method
+
+@njit(parallel=True)
+def total(a):
+    s = 0.0
+    for i in prange(a.size):
+        s += a[i]
+    return s
+
+print(start_method())
+total(np.ones(1000))  # Numba's threads started, on the layer the environment asks for
+print(start_method())
+if start_method() == "fork":
+    pid = os.fork()
+    if pid == 0:
+        os._exit(0 if total(np.ones(1000)) == 1000.0 else 3)
+    print(os.waitstatus_to_exitcode(os.waitpid(pid, 0)[1]))
+t = threading.Thread(target=threading.Event().wait, args=(5,), daemon=True)
+t.start()
+print(start_method())
+"""
+
+
+@pytest.mark.parametrize("layer, says", [("", "fork"), ("workqueue", "fork"),
+                                         ("omp", "spawn")])
+def test_workers_are_spawned_where_a_fork_is_unsafe(layer: str, says: str) -> None:
+    """Forked only where the child can run compiled code: not when Numba's threads run (or
+    are asked to run) on GNU OpenMP, whose children end at once, and not while another
+    thread runs. Unless the environment names a layer, the threads start on a fork-safe one
+    once a sweep has asked, and a child forked after they started runs a parallel loop."""
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_THREADING_LAYER"}
+    if layer:
+        env["NUMBA_THREADING_LAYER"] = layer
+    p = subprocess.run([sys.executable, "-c", FORK_CHECK], cwd=ROOT, capture_output=True,
+                       text=True, timeout=240, env=env)
+    assert p.returncode == 0, p.stderr
+    lines = p.stdout.split()
+    assert lines[:2] == [says, says]
+    assert lines[2:] == (["0", "spawn"] if says == "fork" else ["spawn"])
 
 
 @needs_dask

@@ -136,13 +136,47 @@ def njit(*args: Any, **kwargs: Any) -> Any:
     return compile_here(args[0]) if args and callable(args[0]) else compile_here
 
 
+_THREAD_CAP = [0]  # at most this many threads in this process (0: no cap)
+
+
+def cap_threads(n: int) -> None:
+    """Never run the ``prange`` loops of this process on more than ``n`` threads (0: no cap):
+    each of K workers sharing the cores takes its share."""
+    _THREAD_CAP[0] = max(0, n)
+
+
+def thread_cap() -> int:
+    """The cap :func:`cap_threads` set (0: none)."""
+    return _THREAD_CAP[0]
+
+
+def fork_ready() -> bool:
+    """Ready this process to fork workers that run compiled code; False if it cannot be.
+    Once Numba has started its threads (loading a loop that has a parallel part is enough),
+    forking is safe only on a fork-safe threading layer: a child of a process using GNU
+    OpenMP (Numba's ``omp`` layer, its first choice where libgomp is installed) ends at once.
+    If the threads have not started, they will start on a fork-safe layer (TBB, else Numba's
+    workqueue), unless ``NUMBA_THREADING_LAYER`` asks for another."""
+    if not HAVE_NUMBA:
+        return True
+    config: Any = numba.config
+    try:
+        return bool(numba.threading_layer() != "omp")
+    except ValueError:  # not started yet
+        if config.THREADING_LAYER == "default":
+            config.THREADING_LAYER = "forksafe"
+        return config.THREADING_LAYER in ("forksafe", "safe", "tbb", "workqueue")
+
+
 def set_threads(n: int) -> int:
     """Run the ``prange`` loops on ``n`` threads (0: every core Numba sees, at most its
-    ``NUMBA_NUM_THREADS``); returns how many."""
+    ``NUMBA_NUM_THREADS`` and the process's cap); returns how many."""
     if not HAVE_NUMBA:
         return 1
     config: Any = numba.config  # its settings are set at run time, from the environment
     most = int(config.NUMBA_NUM_THREADS)
+    if _THREAD_CAP[0] > 0:
+        most = min(most, _THREAD_CAP[0])
     n = most if n <= 0 else min(n, most)
     numba.set_num_threads(n)
     return n

@@ -254,6 +254,21 @@ def run_job(job: Job) -> dict[str, Any]:
     return row
 
 
+def warm_job(job: Job) -> None:
+    """Import what :func:`run_job` needs and load the compiled loop ``job``'s run flies, in
+    this process: the workers a pool forks after it start with both. A scenario that cannot
+    be set up here is left to its run, which makes it the row's error."""
+    from ..metrics.summary import summarize  # noqa: F401 (imported for the workers)
+    from ..sim.engine import warm
+
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            warm(load(job.source, job.overrides, mode=RUN_MODE))
+    except Exception:  # the run reports it, as its row
+        return
+
+
 def failed_row(exc: BaseException, wall: float = math.nan) -> dict[str, Any]:
     """The result of a job whose worker never answered (it died, or the cluster lost it)."""
     msg = f"{type(exc).__name__}: {exc}".splitlines()[0] if str(exc) else type(exc).__name__

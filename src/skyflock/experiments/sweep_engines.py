@@ -8,10 +8,14 @@ requested (:mod:`skyflock.signals`): queued jobs are cancelled and running ones 
 
 - ``inline``: one job after another in this process (the loss experiment's launches, which
   start processes of their own);
-- ``local``: a :class:`concurrent.futures.ProcessPoolExecutor` of ``workers`` processes
-  started with ``spawn`` (a fresh interpreter each: nothing of the parent's state, threads or
-  DDS participants is inherited); the workers ignore SIGINT and SIGHUP, so a Ctrl-C in the
-  terminal reaches the sweep, which stops them;
+- ``local``: a :class:`concurrent.futures.ProcessPoolExecutor` of ``workers`` processes.
+  Where it is safe (:func:`start_method`) they are forked once the sweep has imported the
+  runner and loaded the first run's compiled loop (``preload``), so a worker starts in
+  milliseconds instead of seconds (a fresh interpreter, the imports, the loop out of
+  Numba's cache); elsewhere they are started with ``spawn``. The workers ignore SIGINT and
+  SIGHUP, so a Ctrl-C in the terminal reaches the sweep, which stops them; each runs its
+  physics on its share of the cores (one thread each when the workers are as many as the
+  cores);
 - ``dask``: :mod:`dask.distributed`, on a ``LocalCluster`` of ``workers`` processes (one
   thread each) listening on 127.0.0.1 only, without a dashboard, or on an existing cluster
   (``scheduler``, e.g. ``tcp://127.0.0.1:8786`` or one that dask-jobqueue started on SLURM).
@@ -20,13 +24,17 @@ requested (:mod:`skyflock.signals`): queued jobs are cancelled and running ones 
 from __future__ import annotations
 
 import multiprocessing
+import os
 import signal
+import sys
+import threading
 from collections.abc import Callable, Iterator, Sequence
 from concurrent import futures as cf
 from dataclasses import dataclass
 from typing import Any
 
 from .. import signals
+from ..jit import cap_threads, fork_ready
 from .sweep import Job, SweepError, failed_row
 
 ENGINES = ("local", "dask")  # what the command line offers; "inline" is for the experiments
@@ -63,15 +71,17 @@ def check_engine(cfg: EngineConfig) -> None:
                              "'skyflock[sweep]'") from None
 
 
-def results(cfg: EngineConfig, fn: JobFn, todo: Sequence[Job]) -> Iterator[tuple[Job, dict]]:
-    """``(job, result)`` of each job as it finishes, on the engine ``cfg`` names."""
+def results(cfg: EngineConfig, fn: JobFn, todo: Sequence[Job],
+            preload: Callable[[Job], None] | None = None) -> Iterator[tuple[Job, dict]]:
+    """``(job, result)`` of each job as it finishes, on the engine ``cfg`` names;
+    ``preload(first job)`` readies this process before a local pool forks from it."""
     if not todo:
         return iter(())
     if cfg.name == "inline":
         return _inline(fn, todo)
     if cfg.name == "dask":
         return _dask(cfg, fn, todo)
-    return _pool(cfg, fn, todo)
+    return _pool(cfg, fn, todo, preload)
 
 
 def _inline(fn: JobFn, todo: Sequence[Job]) -> Iterator[tuple[Job, dict]]:
@@ -81,16 +91,34 @@ def _inline(fn: JobFn, todo: Sequence[Job]) -> Iterator[tuple[Job, dict]]:
         yield job, fn(job)
 
 
-def _worker_start() -> None:
-    """In each pool worker: leave SIGINT and SIGHUP to the sweep, which ends the workers."""
+def _worker_start(threads: int) -> None:
+    """In each pool worker: leave SIGINT and SIGHUP to the sweep, which ends the workers, and
+    step the physics on at most ``threads`` threads."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGHUP, signal.SIG_IGN)
+    cap_threads(threads)
 
 
-def _pool(cfg: EngineConfig, fn: JobFn, todo: Sequence[Job]) -> Iterator[tuple[Job, dict]]:
-    ctx = multiprocessing.get_context("spawn")
-    pool = cf.ProcessPoolExecutor(max_workers=min(cfg.workers, len(todo)), mp_context=ctx,
-                                  initializer=_worker_start)
+def start_method() -> str:
+    """``fork`` where it is safe, else ``spawn``: on Linux, with no other Python thread in
+    this process, no DDS binding loaded (its participants' threads would not survive a fork)
+    and Numba's threads on a fork-safe layer or not started."""
+    alone = threading.active_count() == 1 and "cyclonedds" not in sys.modules
+    if sys.platform.startswith("linux") and alone and fork_ready():
+        return "fork"
+    return "spawn"
+
+
+def _pool(cfg: EngineConfig, fn: JobFn, todo: Sequence[Job],
+          preload: Callable[[Job], None] | None) -> Iterator[tuple[Job, dict]]:
+    workers = min(cfg.workers, len(todo))
+    method = start_method()
+    if method == "fork" and preload is not None:
+        preload(todo[0])
+    pool = cf.ProcessPoolExecutor(max_workers=workers,
+                                  mp_context=multiprocessing.get_context(method),
+                                  initializer=_worker_start,
+                                  initargs=(max(1, (os.cpu_count() or 1) // workers),))
     running = {pool.submit(fn, job): job for job in todo}
     pending = set(running)
     try:

@@ -9,14 +9,24 @@ from __future__ import annotations
 
 import json
 import sys
+import threading
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from .. import signals
-from ..outputs import OutputError, prepare_out
-from .sweep import Job, SweepError, SweepSpec, check_spec, jobs, run_job, validate
+from ..outputs import OutputError, preload, prepare_out
+from .sweep import (
+    Job,
+    SweepError,
+    SweepSpec,
+    check_spec,
+    jobs,
+    run_job,
+    validate,
+    warm_job,
+)
 from .sweep_engines import EngineConfig, JobFn, check_engine, results
 from .sweep_summary import write_summary
 from .sweep_tables import (
@@ -93,11 +103,13 @@ def prepare(spec: SweepSpec, cfg: EngineConfig, out: Path,
 
 def drive(cfg: EngineConfig, fn: JobFn, todo: Sequence[Job], out: Path,
           log: Callable[[str], None] = print,
-          on_row: Callable[[list[dict[str, Any]]], None] | None = None) -> list[dict[str, Any]]:
-    """Run ``todo`` on the engine; each result goes into the journal as it arrives (then
-    ``on_row`` gets the entries so far). Returns the new entries; stops on a stop signal."""
+          on_row: Callable[[list[dict[str, Any]]], None] | None = None,
+          preload: Callable[[Job], None] | None = None) -> list[dict[str, Any]]:
+    """Run ``todo`` on the engine (``preload``: see :func:`results`); each result goes into
+    the journal as it arrives (then ``on_row`` gets the entries so far). Returns the new
+    entries; stops on a stop signal."""
     new: list[dict[str, Any]] = []
-    for job, result in results(cfg, fn, todo):
+    for job, result in results(cfg, fn, todo, preload):
         e = entry(job, result)
         append(out, e)
         new.append(e)
@@ -137,7 +149,17 @@ def run_sweep(spec: SweepSpec, cfg: EngineConfig, out: Path, resume: bool = Fals
     todo, kept = prepare(spec, cfg, out, resume)
     if kept:
         log(f"resuming: {len(kept)} finished rows kept, {len(todo)} runs left")
-    new = drive(cfg, fn, todo, out, log)
+    imports: list[threading.Thread | None] = []
+
+    def first_row(new: list[dict[str, Any]]) -> None:
+        # the tables' and figures' imports while the runs go on: from the first row, when a
+        # forked pool's workers are all started (no thread may run while it forks)
+        if not imports:
+            imports.append(preload(plots=plots, arrow=True))
+
+    new = drive(cfg, fn, todo, out, log, first_row, warm_job if fn is run_job else None)
+    if imports and imports[0] is not None:
+        imports[0].join()
     rows, parquet = write_results(spec, [*kept, *new], out, plots)
     failed = sum(r["status"] != "ok" for r in rows)
     return SweepOutcome(rows, len(new), len(kept), failed, signals.requested(), parquet)

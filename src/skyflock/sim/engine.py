@@ -28,6 +28,8 @@ import functools
 import math
 import time
 from collections.abc import Callable
+from dataclasses import replace
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -169,6 +171,27 @@ def _compile_once(loops: Loops, args: tuple) -> None:
         loops.run_ticks(*args)
 
 
+def _set_up(s: Scenario, transport: Transport,
+            traj: Trajectory) -> tuple[TickParams, InnerBuffers, OuterBuffers, Records, Loops,
+                                       tuple[Any, Any, Any, Any]]:
+    """The loop's parameters, the run's buffers and records, the loops and the user's laws."""
+    p = _tick_params(s, transport)
+    ib, ob = inner_buffers(s, initial_state(s, traj)), _outer_buffers(s)
+    rec = _records(0, s.vehicles, s.followers, len(SAMPLE_NAMES) if s.energy.enabled else 0)
+    return p, ib, ob, rec, loops_for(s, p.threads), user_laws(s, ib.state)
+
+
+def warm(s: Scenario) -> None:
+    """Load (or compile) the one-thread loop a run of ``s`` flies, and fly nothing: a
+    process that forks its workers (a sweep's pool) does it once, so that each worker starts
+    with the loop loaded. Numba's threads are not started (they would not survive a fork)."""
+    s = replace(s, physics=replace(s.physics, threads=1))
+    traj = build_trajectory(s.leader, s.trajectory_params)
+    p, ib, ob, rec, loops, user = _set_up(s, IdealTransport(s.followers), traj)
+    _compile_once(loops, (p, user, _references(traj, 0, 1, p.outer_div, p.steps, p.inner.dt),
+                          0, False, ib, ob, rec))
+
+
 def _tick_params(s: Scenario, transport: Transport) -> TickParams:
     _, steps, outer_div, rec_div = step_counts(s)
     silent = s.faults.leader_silent or (math.inf, math.inf)
@@ -251,12 +274,9 @@ def simulate(s: Scenario, transport: Transport | None = None,
     t_wall = time.perf_counter()
     traj = build_trajectory(s.leader, s.trajectory_params)
     transport = transport or make_transport(s)
-    p = _tick_params(s, transport)
+    p, ib, ob, rec, loops, user = _set_up(s, transport, traj)
     dt, n_rec = p.inner.dt, p.steps // p.rec_div + 1
-    ib, ob = inner_buffers(s, initial_state(s, traj)), _outer_buffers(s)
-    rec = _records(0, s.vehicles, s.followers, len(SAMPLE_NAMES) if s.energy.enabled else 0)
     ideal = isinstance(transport, IdealTransport)
-    loops, user = loops_for(s, p.threads), user_laws(s, ib.state)
     chunk = max(1, CHUNK_VEHICLE_STEPS // (s.vehicles * p.outer_div)) if ideal else 1
     ros = run_bridge(s, dds_domain_open=not ideal)
     chunk = ros.every if ros is not None and ideal else chunk  # a chunk per ROS 2 message

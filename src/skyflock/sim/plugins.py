@@ -19,7 +19,16 @@ from pathlib import Path
 from typing import Any, NamedTuple
 
 from ..control.plugins import compilable
-from ..jit import CACHE_DIR, HAVE_NUMBA, boxed, njit, python_bridge, recompiled, set_threads
+from ..jit import (
+    CACHE_DIR,
+    HAVE_NUMBA,
+    boxed,
+    njit,
+    python_bridge,
+    recompiled,
+    set_threads,
+    thread_cap,
+)
 from ..plugins import PluginError
 from ..scenarios.model import Scenario
 from . import inner_loop, outer_loop, tick_loop
@@ -46,11 +55,13 @@ THREADS_FROM = 256
 
 def threads_for(s: Scenario) -> int:
     """How many threads step the vehicles of ``s`` between outer ticks (``physics.threads``),
-    set for the calling thread's compiled loops. Only the main thread of a process uses
-    more than one: Numba's default threading layer (workqueue) ends the process when two
-    threads launch parallel loops at once (runs in a thread pool, a Dask worker's threads)."""
+    set for the calling thread's compiled loops, at most the process's cap (a sweep worker's
+    share of the cores). Only the main thread of a process uses more than one: Numba's
+    workqueue threading layer (its choice without OpenMP or TBB, and a forked sweep
+    worker's) ends the process when two threads launch parallel loops at once (runs in a
+    thread pool, a Dask worker's threads)."""
     n = s.physics.threads
-    if n == 1 or (n == 0 and s.vehicles < THREADS_FROM):
+    if n == 1 or (n == 0 and s.vehicles < THREADS_FROM) or thread_cap() == 1:
         return 1  # Numba's threads are not even started
     if threading.current_thread() is not threading.main_thread():
         return 1  # the same states, on this thread
