@@ -11,6 +11,7 @@ import json
 import math
 import os
 import shutil
+import sys
 import tempfile
 import threading
 from collections.abc import Callable, Sequence
@@ -168,16 +169,27 @@ def write_checkpoint(res: Result, out: Path) -> None:
     write_json(out / "metrics.json", metrics)
 
 
+def _lowest_priority() -> None:
+    """On Linux, give the calling thread the lowest CPU priority (nice 19): it then runs on
+    what the run leaves idle (the control-rate part of each tick is one thread) instead of
+    holding back one of the run's physics threads, which every other one waits for at each
+    tick's end. Elsewhere a thread has no priority of its own: nothing is changed."""
+    if sys.platform.startswith("linux"):
+        with contextlib.suppress(OSError):
+            os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), 19)
+
+
 def preload(plots: bool = True, arrow: bool = False) -> threading.Thread | None:
     """Import, in a thread started now, matplotlib for the figures (``plots``: about 0.5 s)
     and pyarrow for a Parquet file (``arrow``: pyarrow's first array imports pandas where it
     is installed, 0.35 s); None when neither is asked for. Called before a run, the imports
-    go on beside the compiled simulation, which releases the GIL; the writers then find them
-    done (mcap is imported where it is used)."""
+    go on beside the compiled simulation, which releases the GIL, at the lowest priority;
+    the writers then find them done (mcap is imported where it is used)."""
     if not plots and not arrow:
         return None
 
     def imports() -> None:
+        _lowest_priority()
         # an ImportError is raised again, with its message, where the file is written
         if plots:
             with contextlib.suppress(ImportError):
