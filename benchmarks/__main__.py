@@ -108,14 +108,15 @@ def run(quick: bool, out: Path, only: tuple[str, ...] = SECTIONS,
         skipped += s
         raw["dds"] = x
     if "launch" in only:
-        from .launchbench import launch_rows
+        from .launchbench import SCENARIO, SCENARIO32, launch_rows
 
-        try:
-            r, x = launch_rows(quick, out.parent)
-            rows += r
-            raw["launch"] = x
-        except (RuntimeError, OSError, KeyError, ValueError) as exc:
-            skipped.append(Skipped("skyflock launch, 16 agents", f"failed: {exc}"))
+        for key, scenario in (("launch", SCENARIO), ("launch32", SCENARIO32))[:1 if quick else 2]:
+            try:
+                r, x = launch_rows(quick, out.parent, scenario)
+                rows += r
+                raw[key] = x
+            except (RuntimeError, OSError, KeyError, ValueError) as exc:
+                skipped.append(Skipped(f"skyflock launch, {scenario.stem}", f"failed: {exc}"))
     if "sweep" in only:
         from .sweepbench import sweep_rows
 

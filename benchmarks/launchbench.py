@@ -1,4 +1,5 @@
-"""``skyflock launch`` with 16 agent processes at 100 Hz for 60 s (scenarios/bench-launch16.toml).
+"""``skyflock launch`` with 16 and with 32 agent processes at 100 Hz for 60 s
+(scenarios/bench-launch16.toml, bench-launch32.toml; ``--quick``: the first, 4 agents, 3 s).
 
 Each agent is its own interpreter with its own participant, in real time. The
 figures come from the launch's merged ``metrics.json``: DDS deadline misses
@@ -15,21 +16,25 @@ import os
 import shutil
 import subprocess
 import sys
+import zipfile
 from pathlib import Path
 
 import numpy as np
 
 from .common import Row, check
 
-SCENARIO = Path(__file__).resolve().parent.parent / "scenarios" / "bench-launch16.toml"
+SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
+SCENARIO = SCENARIOS / "bench-launch16.toml"
+SCENARIO32 = SCENARIOS / "bench-launch32.toml"
 QUICK = ["followers=3", "duration=3", "formation.radius=3", "initial.radius=7"]
 
 
-def launch_rows(quick: bool, out: Path) -> tuple[list[Row], dict]:
-    run_dir = out / "launch16"
+def launch_rows(quick: bool, out: Path, scenario: Path = SCENARIO) -> tuple[list[Row], dict]:
+    """The rows of one launch of ``scenario`` (with ``quick``: 4 agents for 3 s)."""
+    run_dir = out / scenario.stem.replace("bench-", "")
     if run_dir.exists():
         shutil.rmtree(run_dir)
-    cmd = [sys.executable, "-m", "skyflock", "launch", str(SCENARIO), "--out", str(run_dir),
+    cmd = [sys.executable, "-m", "skyflock", "launch", str(scenario), "--out", str(run_dir),
            "--no-plots"]
     for o in QUICK if quick else []:
         cmd += ["--set", o]
@@ -106,11 +111,15 @@ def _steal_seconds() -> float:
 def swarm_stalls(agents_dir: Path, period: float) -> tuple[int, float]:
     """Moments at which half the agents or more were a period or more late within the same
     two periods of wall time (the whole machine paused), and the latest tick start [s]
-    away from those moments (five periods either side left out: the agents catch up)."""
+    away from those moments (five periods either side left out: the agents catch up). An
+    agent the launcher had to kill may have left no readable record: it is left out."""
     start = json.loads((agents_dir / "start.json").read_text())["start_at"]
     agents = []
     for f in sorted(glob.glob(str(agents_dir / "vehicle-*.npz"))):
-        d = np.load(f)
+        try:
+            d = np.load(f)
+        except (OSError, ValueError, zipfile.BadZipFile):
+            continue
         lateness = d["wall"] - d["times"] - start
         lateness -= np.median(lateness)  # the vehicle's phase in the period
         agents.append((np.floor((d["wall"] - start) / period).astype(np.int64), lateness))
