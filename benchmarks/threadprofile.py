@@ -1,7 +1,8 @@
 """Where a large swarm's run spends its time: the physics steps alone against the whole run.
 
-``python -m benchmarks.threadprofile [--followers 10000] [--duration 0.5]``: paper-fig3 on
-the ring :func:`simbench.swarm` sizes, on 1 and on 2 threads; for each, the physics steps
+``python -m benchmarks.threadprofile [--followers 10000] [--duration 0.5] [--set KEY=VALUE]``:
+paper-fig3 on the ring :func:`simbench.swarm` sizes (with the ``--set`` overrides, e.g.
+``wind.gusts=moderate``), on 1 and on 2 threads; for each, the physics steps
 alone (``inner_steps`` / ``inner_steps_threads`` called on the run's own buffers, 10 steps
 per call as between two 100 Hz ticks, best of 3) and the whole ``simulate()`` (best of 2),
 in vehicle-steps/s. The rest of a run's time per vehicle-step (the control-rate tick:
@@ -57,13 +58,16 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m benchmarks.threadprofile")
     ap.add_argument("--followers", type=int, default=10_000)
     ap.add_argument("--duration", type=float, default=0.5)
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="a scenario override (repeatable)")
     a = ap.parse_args(argv)
     warm_up()
     print("| threads | physics steps alone [vehicle-steps/s] | whole run [vehicle-steps/s] "
           "| the rest [us per vehicle-step] |")
     print("|---|---|---|---|")
     for threads in (1, 2):
-        s = load("paper-fig3", [*swarm(a.followers, a.duration), f"physics.threads={threads}"])
+        s = load("paper-fig3", [*swarm(a.followers, a.duration), *a.set,
+                                f"physics.threads={threads}"])
         inner, run = _steps_rate(s, threads), _run_rate(s)
         rest = 1e6 * (1.0 / run - 1.0 / inner)
         print(f"| {threads} | {inner:.3g} | {run:.3g} | {rest:.3f} |")
