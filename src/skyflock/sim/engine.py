@@ -163,12 +163,15 @@ def _external_view(ib: InnerBuffers, ob: OuterBuffers, transport: Transport, t: 
                           sg.reach, ob.near, ob.near_count)
 
 
-def _compile_once(loops: Loops, args: tuple) -> None:
+def _compile_once(loops: Loops, p: TickParams, user: tuple, traj: Trajectory, ideal: bool,
+                  buffers: tuple[InnerBuffers, OuterBuffers, Records]) -> None:
     """Compile (or load) the run's loop with the run's own argument types, one process at a
-    time (``jit.compiling_once``): ``args`` ask for no tick (``max_ticks`` = 0), so the call
-    returns at once and changes nothing."""
+    time (``jit.compiling_once``): the call asks for no tick (``max_ticks`` = 0), so it
+    returns at once and changes nothing. One tick of references gives it their type (a
+    chunk's, sampled in Python, took 12 ms: a fifth of a 30 s paper run)."""
+    refs = _references(traj, 0, 1, p.outer_div, p.steps, p.inner.dt)
     with compiling_once(loops.name):
-        loops.run_ticks(*args)
+        loops.run_ticks(p, user, refs, 0, not ideal, *buffers)
 
 
 def _set_up(s: Scenario, transport: Transport,
@@ -188,8 +191,7 @@ def warm(s: Scenario) -> None:
     s = replace(s, physics=replace(s.physics, threads=1))
     traj = build_trajectory(s.leader, s.trajectory_params)
     p, ib, ob, rec, loops, user = _set_up(s, IdealTransport(s.followers), traj)
-    _compile_once(loops, (p, user, _references(traj, 0, 1, p.outer_div, p.steps, p.inner.dt),
-                          0, False, ib, ob, rec))
+    _compile_once(loops, p, user, traj, True, (ib, ob, rec))
 
 
 def _tick_params(s: Scenario, transport: Transport) -> TickParams:
@@ -282,8 +284,7 @@ def simulate(s: Scenario, transport: Transport | None = None,
     chunk = ros.every if ros is not None and ideal else chunk  # a chunk per ROS 2 message
     exit_status = "completed"
     checkpoints = _Checkpoints(checkpoint, checkpoint_every)
-    _compile_once(loops, (p, user, _references(traj, 0, chunk, p.outer_div, p.steps, dt), 0,
-                          not ideal, ib, ob, rec))
+    _compile_once(loops, p, user, traj, ideal, (ib, ob, rec))
     try:
         while True:
             k = int(ob.step[S_STEP])
