@@ -41,9 +41,10 @@ def path_samples(s: Scenario) -> Samples:
     every run before the first starts, most of them on one path)."""
     args = (s.leader, s.trajectory_params, s.duration, s.control.outer_rate)
     try:
-        return _cached_samples(*args)
-    except TypeError:  # a user path's table holding a list: not hashable
+        hash(args)
+    except TypeError:  # a user path's table holding a list: sampled each time
         return _samples(*args)
+    return _cached_samples(*args)
 
 
 def _samples(leader: LeaderParams, params: tuple[tuple[str, Any], ...], duration: float,
