@@ -221,10 +221,13 @@ def test_example_formation_law_through_the_cli(tmp_path: Path) -> None:
     """examples/laws.py:Column from `skyflock run`: every follower ends in file behind the
     moving leader (the formation error is the law's own), no two ever collide."""
     out = tmp_path / "o"
-    p = _cli("run", "wedge-line", "--out", str(out), "--no-plots", "--set", "duration=25",
-             "--set", "formation.law=examples.laws:Column", "--set", "formation_params.gap=3",
-             "--set", "followers=4")
+    args = ["run", "wedge-line", "--out", str(out), "--no-plots", "--set", "duration=25",
+            "--set", "formation.law=examples.laws:Column", "--set", "formation_params.gap=3",
+            "--set", "followers=4"]
+    p = _cli(*args)
     assert p.returncode == 0, p.stderr
+    again = _cli(*args)  # a second process loads the copies the first one cached
+    assert again.returncode == 0, again.stderr
     m = json.loads((out / "metrics.json").read_text())
     assert m["exit_status"] == "completed"
     assert m["formation_radius_error_final"] < 0.05
