@@ -10,6 +10,15 @@ Numba checks a cached function against its own file only: a loop compiled with t
 other files inlined would otherwise keep running an edited law's old code. With the digest,
 a change to any of those sources starts a fresh cache; older folders unused for a day are
 removed.
+
+A ``parallel=True`` function, and every function on the way to it from the cached function
+that calls it, is compiled with ``cache=False``: only the caller at the top of that way and
+the laws below the parallel loop are cached. A cached function compiled in a process that
+loaded the parallel function (or a caller of it) from the cache instead of compiling it
+crashes every later process that loads it, with a segmentation fault (Numba issues 4807 and
+8578). That happens as soon as a second signature of the top caller is compiled (a scenario
+of other types) after the first was cached. With the way uncached, a new signature compiles
+the way afresh in its own process, and a cached one loads whole.
 """
 
 from __future__ import annotations
@@ -42,6 +51,7 @@ except ImportError:  # pragma: no cover - every law still runs, uncompiled
 
 KEEP_CACHES = 3  # digest folders kept (other checkouts or versions may share the base)
 PACKAGE_ROOT = Path(__file__).resolve().parent
+_UNCACHED: set[Any] = set()  # the plain functions njit compiled with cache=False
 
 
 def source_digest(root: Path = PACKAGE_ROOT) -> str:
@@ -86,9 +96,8 @@ if HAVE_NUMBA:
 def compiling_once(what: str = "agents") -> Iterator[None]:
     """Processes started together compile the cache of ``what`` one at a time: the first
     compiles, the others wait and load what it wrote, instead of each compiling the same
-    functions at once (three agents on two cores: each three times slower; and a cached
-    function that calls a parallel one, written by two processes at once, crashes the next
-    process that loads it: Numba issue 4807). Once one process has been through (a
+    functions at once (three agents on two cores: each three times slower). Once one
+    process has been through (a
     ``warm-<what>`` file in the cache folder), the others load side by side without waiting."""
     done = CACHE_DIR / f"warm-{what}"
     if fcntl is None or not HAVE_NUMBA or done.exists():
@@ -123,6 +132,8 @@ def njit(*args: Any, **kwargs: Any) -> Any:
     decorator = numba.njit(**kwargs)
 
     def compile_here(f: Callable[..., Any]) -> Any:
+        if not kwargs.get("cache", False):
+            _UNCACHED.add(f)  # its copies are not cached either (recompiled)
         # the cache folder is chosen when the decorator enables caching: set it just then,
         # so that other libraries' Numba functions keep theirs
         config: Any = numba.config  # its settings are set at run time, from the environment
@@ -194,8 +205,11 @@ def typed_list(items: list[Any]) -> Any:
 def recompiled(f: Any, replace: dict[str, Any], cache: Path | None) -> Any:
     """A second compiled copy of the njit function ``f`` whose globals ``replace`` rebinds
     (a law the copy calls instead of the one ``f`` calls), cached in its own folder (None:
-    not cached, for a copy that calls Python); parallel (``prange`` on threads) if ``f`` is."""
+    not cached, for a copy that calls Python; nor when ``f`` is not, a parallel loop or a
+    function on the way to one); parallel (``prange`` on threads) if ``f`` is."""
     py = f.py_func
+    if py in _UNCACHED:
+        cache = None
     g = dict(py.__globals__)
     g.update(replace)
     copy = types.FunctionType(py.__code__, g, py.__name__, py.__defaults__, py.__closure__)

@@ -447,7 +447,7 @@ def inner_steps(p, b, rate_user, n_steps, advance_last):
     return _steps_end(b, n_steps, advance_last, diag, stopped)
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=False, parallel=True)  # parallel: not cached (skyflock.jit)
 def inner_steps_threads(p, b, rate_user, n_steps, advance_last):
     """:func:`inner_steps` with the vehicles spread over Numba's threads (``prange``), in
     THREAD_CHUNKS runs of consecutive vehicles."""

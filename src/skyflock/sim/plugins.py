@@ -123,9 +123,6 @@ def _make(rate: Any, rate_gains: Any, shape: Any, position: Any, cache: Path | N
                 inner_loop.inner_steps_threads,
                 {**vehicle, "boxed": recompiled(boxed, {}, cache)}, cache)
         ticks["_physics"] = recompiled(tick_loop._physics, physics, cache)
-    elif not threads:  # a cached copy that calls a parallel function loaded from another
-        # process's cache crashes the next process that loads it (Numba issue 4807)
-        ticks["_physics"] = recompiled(tick_loop._physics, {"inner_steps_threads": steps}, cache)
     if shape is not None:
         commands = recompiled(commands, {"user_formation_pull": _compiled(shape.pull, "pull")},
                               cache)

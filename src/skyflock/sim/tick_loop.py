@@ -242,7 +242,7 @@ def _totals(ob, pe, smax, srate):
     ob.totals[T_SIGMA_RATE] = max(ob.totals[T_SIGMA_RATE], srate)
 
 
-@njit(cache=True)
+@njit(cache=False)  # on the way to a parallel loop: not cached (skyflock.jit)
 def _physics(p, ib, rate_user, n_steps, advance_last):
     """The physics steps to the next tick or record: on Numba's threads (``p.threads``) or
     on this one, the same states either way."""
