@@ -3,8 +3,9 @@
 
 Each agent is its own interpreter with its own participant, in real time. The
 figures come from the launch's merged ``metrics.json``: DDS deadline misses
-(a gap between two received samples of a link longer than the 20 ms deadline,
-summed over the 240 links), late ticks (a control tick that started a period
+(Cyclone's requested-deadline-missed count of every reader; with 16 agents, 240 links),
+the links that carried samples (with neighbourhoods by cell, far fewer than every follower
+hearing every vehicle), late ticks (a control tick that started a period
 or more late), CPU time per agent, and the p99 age of the samples used.
 """
 
@@ -48,8 +49,12 @@ def launch_rows(quick: bool, out: Path, scenario: Path = SCENARIO) -> tuple[list
     m = json.loads((run_dir / "metrics.json").read_text())
     comm, sc = m["comms"], m["scenario"]
     agents, duration = sc["followers"] + 1, float(sc["duration"])
-    links = agents * (agents - 1) - (agents - 1)  # every follower hears every other vehicle
-    expected = links * duration * sc["control"]["outer_rate"]
+    every = agents * (agents - 1) - (agents - 1)  # every follower hearing every other vehicle
+    heard = sum(1 for ls in comm["links"].values() if ls["received"])
+    cells = sc["dds"].get("neighbourhood") == "cells"
+    # by cell, the links a follower has are those of the cells around it
+    expected = (comm["received"] + comm["lost"] if cells
+                else every * duration * sc["control"]["outer_rate"])
     cpu = [float(v) for v in comm["cpu_time"].values() if v is not None]
     cpu_share = sum(cpu) / len(cpu) / duration if cpu else float("nan")
     misses = int(comm["deadline_misses"])
@@ -68,10 +73,15 @@ def launch_rows(quick: bool, out: Path, scenario: Path = SCENARIO) -> tuple[list
     period = 1.0 / sc["control"]["outer_rate"]
     stalls, worst = swarm_stalls(run_dir / "agents", period)
     raw.update(steal_seconds=steal, swarm_stalls=stalls, worst_lateness_outside_stalls=worst)
+    how = ", neighbourhoods by cell" if cells else ""
+    raw.update(links_heard=heard, cell_moves=comm.get("cell_moves"))
     rows = [
-        Row(f"launch, {agents} agent processes, 100 Hz, {duration:g} s: deadline misses "
+        Row(f"launch, {agents} agent processes{how}, 100 Hz, {duration:g} s: deadline misses "
             "(Cyclone's requested-deadline-missed count, every reader, in flight)", dds_missed,
-            "misses", "samples expected", expected, "== 0", check(dds_missed, "<=", 0)),
+            "misses", "samples received" if cells else "samples expected", expected, "== 0",
+            check(dds_missed, "<=", 0)),
+        Row(f"launch, {agents} agents{how}: links that carried samples", heard, "links",
+            "every follower hearing every vehicle", every),
         Row(f"launch, {agents} agents: reception gaps > 20 ms seen at the control ticks", misses,
             "gaps", "samples expected", expected),
         Row(f"launch, {agents} agents: late ticks (all agents)", comm["late_ticks"], "ticks",

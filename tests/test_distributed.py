@@ -17,6 +17,7 @@ from cyclonedds.domain import Domain, DomainParticipant
 from cyclonedds.sub import DataReader
 from cyclonedds.topic import Topic
 
+from skyflock.comms import cells
 from skyflock.comms.config import cyclone_xml, new_tag
 from skyflock.comms.dds import close
 from skyflock.comms.messages import VEHICLE_STATE_TOPIC, VehicleState
@@ -177,3 +178,53 @@ def test_monitor_shows_every_vehicle(tmp_path: Path) -> None:
     assert rows[0][1:3] == ["leader", "track"] and rows[2][1:3] == ["follower", "hold"]
     assert float(rows[1][6]) == pytest.approx(0.5, abs=1e-6)  # radius error: 3.5 m - r
     assert float(rows[2][6]) == pytest.approx(-1.0, abs=1e-6)
+
+
+def _homes(pos: np.ndarray, size: float) -> list[list[tuple[int, ...]]]:
+    """Each follower's home cell at each record, as its agent moves it (comms.cells)."""
+    out = []
+    for v in range(1, pos.shape[1]):
+        h = None
+        seq = []
+        for x in pos[:, v]:
+            h = cells.home(x, size, 2, h)
+            seq.append(h)
+        out.append(seq)
+    return out
+
+
+def test_launch_with_neighbourhoods_by_cell(tmp_path: Path) -> None:
+    """dds.neighbourhood = "cells": a follower hears a follower only while that one's home
+    cell is next to its own (never otherwise), the leader always; the swarm converges."""
+    out = tmp_path / "o"
+    over = ["duration=12", "followers=8", "formation.radius=4", "initial.radius=6",
+            "dds.neighbourhood='cells'"]
+    p = subprocess.run([*CMD, "launch", "paper-fig6", "--out", str(out),
+                        *[a for o in over for a in ("--set", o)]],
+                       capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stdout + p.stderr
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["exit_status"] == "completed" and m["converged"] is True
+    assert m["min_follower_separation"] >= 0.9 * 2.0
+    c = m["comms"]
+    assert c["cell_moves"] > 0 and c["rejected"] == {}
+    data = np.genfromtxt(out / "timeseries.csv", delimiter=",", names=True)
+    pos = np.stack((data["x"], data["y"], data["z"]), axis=1).reshape(-1, 9, 3)
+    homes = _homes(pos, cells.size_for(2.0))
+    ticks = pos.shape[0]
+    near = never = 0
+    for i in range(8):
+        assert c["links"][f"0->{i + 1}"]["received"] >= 0.95 * ticks
+        for j in range(8):
+            if i == j:
+                continue
+            heard = c["links"][f"{j + 1}->{i + 1}"]["received"]
+            inside = sum(cells.partition(hj) in cells.around(hi)
+                         for hi, hj in zip(homes[i], homes[j], strict=True))
+            if inside == 0:
+                never += 1
+                assert heard == 0, (i, j, heard)
+            else:
+                near += 1
+                assert inside - 10 <= heard <= inside + 10, (i, j, heard, inside)
+    assert near and never  # both kinds of pair flew

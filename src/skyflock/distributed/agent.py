@@ -25,6 +25,7 @@ import sys
 import time
 from collections import Counter
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from cyclonedds.core import DDSException
@@ -32,7 +33,6 @@ from cyclonedds.core import DDSException
 from .. import signals
 from ..comms.channel import DelayChannel
 from ..comms.codec import encode_vehicle_state, take_vehicle_batch, write_vehicle_state
-from ..comms.compat import requested_deadline_missed
 from ..comms.config import load_xml
 from ..comms.contracts import SwarmView
 from ..comms.links import LinkTable
@@ -60,6 +60,7 @@ from ..sim.tick_loop import crashed
 from ..trajectories.paths import Rejoin
 from .endpoint import VehicleEndpoint
 from .failover import LeaderLink, leader_topic
+from .neighbourhood import Neighbourhood
 from .recorder import Recorder, TickProfile
 
 CHECKPOINT = 5.0  # [s] wall time between record flushes
@@ -84,18 +85,21 @@ class Agent:
         self.link_deadline = (profile.deadline if math.isfinite(profile.deadline)
                               else s.failsafe.timeout)
         tag = None if shares_run_domain(s) else tag  # a ROS 2 node knows no tag
+        self.traj = build_trajectory(s.leader, s.trajectory_params)
+        self.state = initial_state(s, self.traj)[vid:vid + 1].copy()
+        self.cells = (Neighbourhood(s, vid, self.state[0, POS])
+                      if s.dds.neighbourhood == "cells" else None)
         self.ep = VehicleEndpoint(s.dds.domain_id, tag, profile, interface=interface,
                                   xml=load_xml(s.dds.config_file), xmit_loss=s.dds.xmit_loss,
                                   reader=not self.is_leader, leader=self.is_leader,
                                   peers=peers, leader_topic=leader_topic(s, vid),
                                   security=vehicle_security(s.dds, vid),
                                   max_participants=(max(120, s.vehicles + 20) if peers is None
-                                                    else 2))
+                                                    else 2),
+                                  partitions=self.cells.partitions() if self.cells else None)
         self.ros2 = (open_bridge(s, [vid], domain_open=True, interface=interface, peers=peers)
                      if s.ros2.enabled else None)
         self.ros2_every = max(1, round(s.control.outer_rate / s.ros2.rate))  # [ticks]
-        self.traj = build_trajectory(s.leader, s.trajectory_params)
-        self.state = initial_state(s, self.traj)[vid:vid + 1].copy()
         self.inner = InnerLoop(s, self.state, first_id=vid)  # its gusts and motor faults
         from .launch import warm_kernels
 
@@ -211,7 +215,7 @@ class Agent:
         # checkpoints spread over the swarm too (each rewrites the records so far)
         last_flush = time.monotonic() - CHECKPOINT * self.vid / s.vehicles
         cpu0, main0 = time.process_time(), time.thread_time()
-        missed0 = requested_deadline_missed(self.ep.reader) if self.ep.reader is not None else 0
+        missed0 = self.ep.deadline_missed()
         clock = time.perf_counter
         for k in range(k0, n_ticks):
             if self.stop:
@@ -266,8 +270,8 @@ class Agent:
             if k + 1 < n_ticks:  # after the last tick the flight is over: no wait
                 self._sleep_until(origin + (k + 1) * tick)
         self.main_cpu = time.thread_time() - main0
-        if self.ep.reader is not None:  # Cyclone's own count, at arrival, over the flight only
-            self.dds_deadline_missed = requested_deadline_missed(self.ep.reader) - missed0
+        # Cyclone's own count, at arrival, over the flight only
+        self.dds_deadline_missed = self.ep.deadline_missed() - missed0
         self.cpu = time.process_time() - cpu0
         self._flush(status)
         if self.ros2 is not None:
@@ -321,6 +325,8 @@ class Agent:
         """This tick's state, stamped with the tick's time on the swarm's clock (``due``, when
         it was due; later if this process runs behind): the time the state is of."""
         known = self.inner.seen(self.state)  # the estimate, with [sensors]
+        if self.cells is not None:
+            self.cells.follow(self.ep, known[0, POS])
         st = known[0].tolist()
         sample = encode_vehicle_state(  # = VehicleState(...) serialized, without the Python walk
             self.vid, self.seq + 1, due, st[0:3], st[3:6], self.a_des[0].tolist(), st[6:9],
@@ -348,18 +354,23 @@ class Agent:
             self.events[ev.kind] += 1
         if self.ep.reader is None:
             return None
-        batch = take_vehicle_batch(self.ep.reader, 4096)
+        cells = self.cells
+        batch = cells.take(self.ep) if cells else take_vehicle_batch(self.ep.reader, 4096)
+        # with cells, a vehicle's writers (one per cell) are one owner: its participant
+        owner = self.ep.owner if cells else _same
         for smp in batch.others:  # notices, and encodings the batch layout does not cover
             if not smp.sample_info.valid_data:  # dispose/unregister notices carry no state
                 self.events["instance_" + _instance_state(smp)] += 1
                 continue
-            if self.validator.check(smp, now, smp.sample_info.publication_handle) is not None:
+            handle = owner(smp.sample_info.publication_handle)
+            if self.validator.check(smp, now, handle) is not None:
                 continue
             self._arrive((smp.vehicle_id, smp.seq, smp.stamp,
                           (*smp.position, *smp.velocity, *smp.acceleration)), now)
         rows = batch.rows
         if len(rows):
-            ok = self.validator.check_batch(rows, now, batch.writers)
+            ok = self.validator.check_batch(rows, now, [owner(w) for w in batch.writers]
+                                            if cells else batch.writers)
             if self.channel.active:
                 for i in np.flatnonzero(ok).tolist():
                     self.channel.push(now, (int(rows["vehicle_id"][i]), int(rows["seq"][i]),
@@ -372,6 +383,8 @@ class Agent:
         peers = self.known[1:, 0:3].copy()
         if self.vid:
             peers[self.vid - 1] = np.nan  # not itself
+        if cells:  # not heard for a while: out of range (or gone), not kept away from
+            peers[due - self.known_stamp[1:] > self.s.failsafe.timeout] = np.nan
         leader, stamp = self.known[0], self.known_stamp[0]
         if self.leader_link is not None:  # the centre: whoever owns the leader topic
             ll = self.leader_link
@@ -459,9 +472,14 @@ class Agent:
             "takeovers": list(ll.takeovers) if ll else [],
             "handbacks": list(ll.handbacks) if ll else [],
             "ros2": self.ros2.statistics() if self.ros2 is not None else None,
+            "cell_moves": self.cells.moves if self.cells else None,
         }
         links = {f"{i}->{self.vid}": copy.deepcopy(ls) for i, ls in ll.links.items()} if ll else {}
         self.recorder.write(stats, self.links, self.sources, links, wait)
+
+
+def _same(handle: Any) -> Any:
+    return handle
 
 
 def _finite(x: float) -> float | None:

@@ -1,20 +1,26 @@
 """One vehicle's DDS endpoint: participant, state writer/reader, config topic,
-and a listener that only enqueues events (no DDS calls on DDS threads)."""
+and a listener that only enqueues events (no DDS calls on DDS threads).
+
+With neighbourhoods by cell (``comms.cells``) the state writer and reader live in
+partitions that follow the vehicle: :meth:`VehicleEndpoint.write_to` and
+:meth:`VehicleEndpoint.read_from` move them.
+"""
 
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import queue
 import time
 from dataclasses import dataclass
 
 from cyclonedds.core import Listener, Policy, Qos
 from cyclonedds.domain import DomainParticipant
-from cyclonedds.pub import DataWriter
-from cyclonedds.sub import DataReader
+from cyclonedds.pub import DataWriter, Publisher
+from cyclonedds.sub import DataReader, Subscriber
 from cyclonedds.topic import Topic
 
-from ..comms.compat import info_of
+from ..comms.compat import info_of, requested_deadline_missed
 from ..comms.config import WRITER_CACHE, cyclone_xml, loss_internal
 from ..comms.dds import close, open_domain
 from ..comms.messages import (
@@ -83,25 +89,36 @@ class VehicleEndpoint:
     """The DDS side of one vehicle process (``security``: a <Security> section, or none)."""
 
     # long: the keyword-only settings of one vehicle's DDS endpoint (interface, peers, security,
-    # loss, which readers and writers), each with its default
+    # loss, which readers and writers, partitions), each with its default
     def __init__(self, domain_id: int, tag: str | None, profile: QosProfile, *,
                  interface: str = "lo", xml: str | None = None, reader: bool = True,
                  leader: bool = False, max_participants: int = 120, xmit_loss: float = 0.0,
                  peers: tuple[str, ...] | None = None, leader_topic: LeaderTopic | None = None,
-                 security: str = "") -> None:
+                 security: str = "", partitions: tuple[str, list[str]] | None = None) -> None:
+        """``partitions``: (where the state writer writes, what the reader reads) with
+        neighbourhoods by cell; None: the default partition."""
         self.domain = open_domain(domain_id, xml or cyclone_xml(
             tag, interface, peers=peers, max_participants=max_participants,
             extra_internal=WRITER_CACHE + loss_internal(xmit_loss), security=security))
         self.participant = DomainParticipant(domain_id)
-        qos = profile.to_qos()
-        topic = Topic(self.participant, VEHICLE_STATE_TOPIC, VehicleState, qos=qos)
-        self.writer = DataWriter(self.participant, topic, qos=qos)
+        self.qos = qos = profile.to_qos()
+        self.topic = topic = Topic(self.participant, VEHICLE_STATE_TOPIC, VehicleState, qos=qos)
         self.events: queue.SimpleQueue = queue.SimpleQueue()
-        self.reader = None
-        if reader:
-            rqos = Qos(*qos, Policy.IgnoreLocal.Participant)
-            self.reader = DataReader(self.participant, topic, qos=rqos,
-                                     listener=_EventListener(self.events))
+        self.reader: DataReader | None = None
+        self._writers: dict[str, DataWriter] = {}  # partition -> the state writer there
+        self._owners: dict[int, int] = {}  # publication handle -> its participant's digest
+        self._missed_before = 0  # deadline misses of the readers read_from retired
+        self._subscribers: dict[DataReader, Subscriber] = {}  # reader -> its own subscriber
+        self.write_partition: str | None = None
+        self.read_partitions: list[str] | None = None
+        if partitions is None:
+            self.writer = DataWriter(self.participant, topic, qos=qos)
+            if reader:
+                self.reader = self._reader(None)
+        else:
+            self.write_to(partitions[0], None)
+            if reader:
+                self.read_from(partitions[1])
         cqos = CONFIG_QOS.to_qos()
         ctopic = Topic(self.participant, FORMATION_CONFIG_TOPIC, FormationConfig, qos=cqos)
         self.config_writer = DataWriter(self.participant, ctopic, qos=cqos) if leader else None
@@ -116,6 +133,55 @@ class VehicleEndpoint:
             if not leader:
                 self.leader_reader = DataReader(self.participant, ltopic,
                                                 qos=Qos(*lq, Policy.IgnoreLocal.Participant))
+
+    def _reader(self, partitions: list[str] | None) -> DataReader:
+        rqos = Qos(*self.qos, Policy.IgnoreLocal.Participant)
+        if partitions is None:
+            return DataReader(self.participant, self.topic, qos=rqos,
+                              listener=_EventListener(self.events))
+        sub = Subscriber(self.participant, qos=Qos(Policy.Partition(partitions)))
+        reader = DataReader(sub, self.topic, qos=rqos, listener=_EventListener(self.events))
+        self._subscribers[reader] = sub
+        return reader
+
+    def write_to(self, name: str, vehicle_id: int | None) -> None:
+        """Write the state into partition ``name`` from now on; ``vehicle_id``'s instance is
+        unregistered from the writer it leaves (its readers stop waiting for it)."""
+        if vehicle_id is not None and self.write_partition is not None:
+            self.writer.unregister_instance(VehicleState(
+                vehicle_id, 0, 0.0, [0.0] * 3, [0.0] * 3, [0.0] * 3, [0.0] * 3, [0.0] * 3, 0, 0))
+        if name not in self._writers:  # kept: a vehicle back in a cell finds its writer there
+            pub = Publisher(self.participant, qos=Qos(Policy.Partition([name])))
+            self._writers[name] = DataWriter(pub, self.topic, qos=self.qos)
+        self.writer, self.write_partition = self._writers[name], name
+
+    def read_from(self, names: list[str]) -> DataReader | None:
+        """Read the partitions ``names`` from now on: a new reader; returns the one it
+        replaces (to take what it still holds, then :meth:`retire`), or None."""
+        old, self.reader = self.reader, self._reader(names)
+        self.read_partitions = names
+        return old
+
+    def retire(self, reader: DataReader) -> None:
+        """Delete a reader :meth:`read_from` replaced, keeping its deadline misses."""
+        self._missed_before += requested_deadline_missed(reader)
+        reader.__del__()
+        self._subscribers.pop(reader).__del__()
+
+    def deadline_missed(self) -> int:
+        """Cyclone's requested-deadline-missed count of every state reader so far."""
+        now = requested_deadline_missed(self.reader) if self.reader is not None else 0
+        return self._missed_before + now
+
+    def owner(self, handle: int) -> int:
+        """A digest of the participant of the writer ``handle`` (a sample's publication
+        handle), nonzero: one vehicle's writers of every cell share it."""
+        if handle not in self._owners:
+            data = self.reader.get_matched_publication_data(handle) if self.reader else None
+            key = data.participant_key.bytes if data is not None else handle.to_bytes(8, "big")
+            self._owners[handle] = int.from_bytes(
+                hashlib.blake2b(key, digest_size=8).digest(), "big") | 1
+        return self._owners[handle]
 
     def drain_events(self) -> list[LinkEvent]:
         out = []

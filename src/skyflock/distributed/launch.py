@@ -369,4 +369,6 @@ def _merge_stats(s: Scenario, stats: dict) -> dict:
         "behind_tick_fraction": behind / ticks if ticks else None,
         "write_timeouts": timeouts, "cpu_time": cpu, "main_thread_cpu_time": main_cpu,
         "tick_profile": profile, "failsafe_time": fs, "links": links,
+        "cell_moves": (sum(st.get("cell_moves") or 0 for st in stats.values())
+                       if s.dds.neighbourhood == "cells" else None),
     }

@@ -16,7 +16,7 @@ import time
 import numpy as np
 from cyclonedds.core import Policy, Qos
 from cyclonedds.domain import DomainParticipant
-from cyclonedds.sub import DataReader
+from cyclonedds.sub import DataReader, Subscriber
 from cyclonedds.topic import Topic
 
 from ..comms.compat import info_of
@@ -71,7 +71,10 @@ def monitor(domain_id: int, tag: str | None, interface: str = "lo", duration: fl
     dom = open_domain(domain_id, cyclone_xml(tag, interface))
     dp = DomainParticipant(domain_id)
     q = Qos(Policy.Reliability.BestEffort, Policy.History.KeepLast(1), Policy.Durability.Volatile)
-    reader = DataReader(dp, Topic(dp, VEHICLE_STATE_TOPIC, VehicleState, qos=q), qos=q)
+    # every partition ("*" matches the default one too): agents with neighbourhoods by cell
+    # write into their cells' partitions
+    sub = Subscriber(dp, qos=Qos(Policy.Partition(["*"])))
+    reader = DataReader(sub, Topic(dp, VEHICLE_STATE_TOPIC, VehicleState, qos=q), qos=q)
     cq = CONFIG_QOS.to_qos()
     creader = DataReader(dp, Topic(dp, FORMATION_CONFIG_TOPIC, FormationConfig, qos=cq), qos=cq)
     latest: dict[int, VehicleState] = {}

@@ -95,6 +95,9 @@ class DdsParams:
     pki_dir: str = ""  # with dds-security: the folder 'skyflock pki init' wrote
     # agents: staggered (vehicle k ticks k/N of a period late) | aligned
     tick_phase: str = "staggered"
+    # agents: all (every follower reads every vehicle) | cells (the leader and the vehicles
+    # in the grid cells around its own: DDS partitions, comms/cells.py)
+    neighbourhood: str = "all"
 
 
 @dataclass(frozen=True)

@@ -454,6 +454,7 @@ RULES: dict[str, Any] = {
     "dds.security": Choice(("none", "dds-security")),
     "dds.pki_dir": Text(4096),
     "dds.tick_phase": Choice(("staggered", "aligned")),
+    "dds.neighbourhood": Choice(("all", "cells")),
     # [qos]: the "custom" profile
     "qos.durability": Choice(("volatile", "transient_local")),
     "qos.reliability": Choice(("best_effort", "reliable")),
