@@ -193,6 +193,20 @@ def set_threads(n: int) -> int:
     return n
 
 
+def entry(f: Any, *args: Any) -> Callable[..., Any]:
+    """The compiled ``f`` for the types of ``args`` (compiled or loaded now), to call without
+    Numba's dispatch: the dispatcher types every argument at every call, 15-25 us for a
+    record of arrays, more than one vehicle's ten physics steps. Only for a call site whose
+    arguments keep exactly those types (the same records and arrays of the same dtype and
+    layout, Python ints and bools): the entry point does not check them. ``f`` itself
+    without Numba."""
+    if not HAVE_NUMBA or not hasattr(f, "compile"):
+        return f
+    from numba.core.typing.typeof import Purpose, typeof
+
+    return f.compile(tuple(typeof(a, Purpose.argument) for a in args))
+
+
 def typed_list(items: list[Any]) -> Any:
     """A ``numba.typed.List`` of ``items`` (a plain list without Numba)."""
     if not HAVE_NUMBA:

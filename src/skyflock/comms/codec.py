@@ -24,7 +24,7 @@ from __future__ import annotations
 import struct
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from cyclonedds.core import DDSException
@@ -103,7 +103,25 @@ def column(rows: np.ndarray, name: str, dtype: type | None = None) -> np.ndarray
     one array type the compiled loops see, whether a take held one sample or many (one
     row's view would be contiguous but read-only and unaligned: another specialization,
     compiled at the first such take)."""
-    return np.require(rows[name], dtype, ["C", "A", "W", "O"])
+    return np.array(rows[name], dtype)  # a fresh array is all of that
+
+
+class Columns(NamedTuple):
+    """The columns of a take that the validator and the link table read (:func:`column`)."""
+
+    vehicle_id: np.ndarray  # (n,) int64
+    seq: np.ndarray  # (n,) int64
+    stamp: np.ndarray  # (n,) [s]
+    values: np.ndarray  # (n, 15) position, velocity, acceleration, attitude, rates
+    role: np.ndarray  # (n,) int64
+    mode: np.ndarray  # (n,) int64
+
+
+def columns(rows: np.ndarray) -> Columns:
+    """The :class:`Columns` of a ``VEHICLE_DTYPE`` array, copied once for every reader."""
+    return Columns(column(rows, "vehicle_id", np.int64), column(rows, "seq", np.int64),
+                   column(rows, "stamp"), column(rows, "values"),
+                   column(rows, "role", np.int64), column(rows, "mode", np.int64))
 
 
 @dataclass

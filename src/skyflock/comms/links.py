@@ -12,12 +12,14 @@ row per sending vehicle and updates a whole take in one compiled loop
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 
+from ..jit import entry
 from .ages import BINS, AgeHistogram
 from .batch_kernels import record_links, use_rows
-from .codec import column
+from .codec import Columns, columns
 
 _NONE = -1  # no sequence number heard yet
 
@@ -34,6 +36,7 @@ class LinkTable:
         self.last_arrival = np.full(vehicles, np.nan)
         self.ages = np.zeros((vehicles, BINS + 2), np.int64)
         self.age_max = np.full(vehicles, -math.inf)
+        self._kernels: dict[tuple, Any] = {}  # use_rows for the types of the caller's arrays
 
     def record(self, vid: np.ndarray, seq: np.ndarray, stamp: np.ndarray, now: float,
                keep_age: np.ndarray) -> None:
@@ -44,13 +47,16 @@ class LinkTable:
                      np.ascontiguousarray(stamp, float), np.ascontiguousarray(keep_age, np.bool_),
                      float(now), float(self.deadline))
 
+    # long: the take, where ages count from, and the two arrays of what is known
     def record_and_keep(self, ok: np.ndarray, rows: np.ndarray, keep_from: float, now: float,
-                        known: np.ndarray, known_stamp: np.ndarray) -> None:
+                        known: np.ndarray, known_stamp: np.ndarray,
+                        cols: Columns | None = None) -> None:
         """:meth:`record` of the accepted rows (``ok``) of a ``codec.VEHICLE_DTYPE`` take,
         ages from samples stamped at ``keep_from`` or later, and each vehicle's newest state
-        (stamp and the first ``known.shape[1]`` values) into ``known``, in one compiled loop."""
-        self.keep(ok, column(rows, "vehicle_id", np.int64), column(rows, "seq", np.int64),
-                  column(rows, "stamp"), column(rows, "values"), keep_from, now, known,
+        (stamp and the first ``known.shape[1]`` values) into ``known``, in one compiled loop
+        (``cols``: the rows' ``codec.columns``, when the caller has them already)."""
+        c = cols if cols is not None else columns(rows)
+        self.keep(ok, c.vehicle_id, c.seq, c.stamp, c.values, keep_from, now, known,
                   known_stamp)
 
     # long: the columns of a decoded take, one by one, as the compiled loop it calls takes them
@@ -58,10 +64,18 @@ class LinkTable:
              values: np.ndarray, keep_from: float, now: float, known: np.ndarray,
              known_stamp: np.ndarray) -> None:
         """:meth:`record_and_keep` of samples given as columns (contiguous arrays)."""
-        use_rows(np.ascontiguousarray(ok, np.bool_), vid, seq, stamp, values, float(keep_from),
-                 float(now), float(self.deadline), self.received, self.lost,
-                 self.deadline_misses, self.last_seq, self.last_arrival, self.ages, self.age_max,
-                 known, known_stamp)
+        c = np.ascontiguousarray
+        args = (c(ok, np.bool_), c(vid, np.int64), c(seq, np.int64), c(stamp, np.float64),
+                c(values, np.float64), float(keep_from), float(now), float(self.deadline),
+                self.received, self.lost, self.deadline_misses, self.last_seq,
+                self.last_arrival, self.ages, self.age_max, known, known_stamp)
+        # the types the caller's arrays can vary in: one compiled entry for each
+        key = (args[4].ndim, known.dtype.str, known.ndim, known.flags.c_contiguous,
+               known_stamp.dtype.str, known_stamp.ndim, known_stamp.flags.c_contiguous)
+        kernel = self._kernels.get(key)
+        if kernel is None:
+            kernel = self._kernels[key] = entry(use_rows, *args)
+        kernel(*args)
 
     def copy(self) -> LinkTable:
         other = LinkTable.__new__(LinkTable)

@@ -26,11 +26,13 @@ from __future__ import annotations
 import math
 from collections import Counter
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
+from ..jit import entry
 from .batch_kernels import CHECKS, NO_WRITER, validate_rows
-from .codec import column
+from .codec import Columns, columns
 from .messages import VehicleState
 
 REASONS = (
@@ -73,6 +75,7 @@ class SampleValidator:
         self._heard = np.zeros(n)  # when its owner was last heard
         self._pinned = np.zeros(n, np.uint64)  # the only writer ever accepted (NO_WRITER: any)
         self._leader = np.array([v in self.leaders for v in range(n)], bool)
+        self._kernel: Any = None  # validate_rows for these arrays' types
 
     @property
     def last_seq(self) -> dict[int, int]:
@@ -106,27 +109,28 @@ class SampleValidator:
             self.rejected[reason] += 1
         return reason
 
-    def check_batch(self, rows: np.ndarray, now: float,
-                    writers: list[int] | None = None) -> np.ndarray:
+    def check_batch(self, rows: np.ndarray, now: float, writers: list[int] | None = None,
+                    cols: Columns | None = None) -> np.ndarray:
         """:meth:`check` of every row of a ``codec.VEHICLE_DTYPE`` array, in arrival order:
         True where accepted (reasons counted in ``rejected``); one compiled loop
-        (``batch_kernels.validate_rows``), tested equal to :meth:`check` sample by sample."""
+        (``batch_kernels.validate_rows``), tested equal to :meth:`check` sample by sample.
+        ``cols``: the rows' ``codec.columns``, when the caller has them already."""
         n = len(rows)
         codes = np.zeros(n, np.int64)
         if n == 0:
             return codes == 0
         lim = self.limits
+        c = cols if cols is not None else columns(rows)
         w = (np.zeros(n, np.uint64) if writers is None
              else np.array([x & _MASK for x in writers], np.uint64))
-        validate_rows(
-            column(rows, "stamp"), column(rows, "values"),
-            column(rows, "vehicle_id", np.int64),
-            column(rows, "seq", np.int64), column(rows, "role", np.int64),
-            column(rows, "mode", np.int64), w, float(now), self.vehicles,
-            self.own_id if self.own_id is not None else -1, self._leader,
-            float(lim.position_bound), float(lim.speed_bound), float(lim.future_tolerance),
-            MODES.stop, float(lim.rebind_after), self._last, self._owner, self._heard,
-            self._pinned, codes)
+        args = (c.stamp, c.values, c.vehicle_id, c.seq, c.role, c.mode, w, float(now),
+                int(self.vehicles), self.own_id if self.own_id is not None else -1,
+                self._leader, float(lim.position_bound), float(lim.speed_bound),
+                float(lim.future_tolerance), MODES.stop, float(lim.rebind_after), self._last,
+                self._owner, self._heard, self._pinned, codes)
+        if self._kernel is None:  # the same types at every take: Numba's dispatch once
+            self._kernel = entry(validate_rows, *args)
+        self._kernel(*args)
         if codes.any():
             for c in codes[codes > 0].tolist():
                 self.rejected[CHECKS[c - 1]] += 1

@@ -32,7 +32,12 @@ from cyclonedds.core import DDSException
 
 from .. import signals
 from ..comms.channel import DelayChannel
-from ..comms.codec import encode_vehicle_state, take_vehicle_batch, write_vehicle_state
+from ..comms.codec import (
+    columns,
+    encode_vehicle_state,
+    take_vehicle_batch,
+    write_vehicle_state,
+)
 from ..comms.config import load_xml
 from ..comms.contracts import SwarmView
 from ..comms.links import LinkTable
@@ -369,15 +374,16 @@ class Agent:
                           (*smp.position, *smp.velocity, *smp.acceleration)), now)
         rows = batch.rows
         if len(rows):
+            cols = columns(rows)  # copied once for the validator and the link table
             ok = self.validator.check_batch(rows, now, [owner(w) for w in batch.writers]
-                                            if cells else batch.writers)
+                                            if cells else batch.writers, cols)
             if self.channel.active:
                 for i in np.flatnonzero(ok).tolist():
                     self.channel.push(now, (int(rows["vehicle_id"][i]), int(rows["seq"][i]),
                                             float(rows["stamp"][i]), rows["values"][i, 0:9]))
             else:  # a foreign leader's backlog from before the common start is not an age
                 self.links.record_and_keep(ok, rows, self.start_at, now, self.known,
-                                           self.known_stamp)
+                                           self.known_stamp, cols)
         for sample in self.channel.ready(now):
             self._use(sample, now)
         peers = self.known[1:, 0:3].copy()

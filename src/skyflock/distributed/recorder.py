@@ -16,11 +16,13 @@ from __future__ import annotations
 import json
 import threading
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from ..comms.links import LinkTable
 from ..dynamics.battery import SAMPLE, SAMPLE_NAMES
+from ..jit import entry
 from ..scenarios.model import Scenario
 from ..sim.inner_loop import InnerLoop, attitude_errors, l1_terms
 
@@ -63,6 +65,7 @@ class Recorder:
             self.rec["battery"] = np.zeros((n, len(SAMPLE_NAMES)))
         self._writer: threading.Thread | None = None  # the checkpoint being written
         self._terms = (np.zeros((1, 1)), np.zeros((1, 1)), np.zeros((1, 1)))
+        self._l1_terms: Any = None
 
     def record(self, t: float, state: np.ndarray, info, mode: int, wall: float,
                leader_age: float, leader_id: int, reference: np.ndarray | None) -> None:
@@ -80,8 +83,11 @@ class Recorder:
             rec["reference"][i] = reference
         att, pe, lyap = self._terms  # the lockstep records' compiled terms, one row
         attitude_errors(state, inner.euler_des, 0, att)
-        l1_terms(inner.params, info.first_x_tilde, info.first_theta_hat, info.first_sigma_hat,
-                 info.first_sigma, 0, pe, lyap)
+        args = (inner.params, info.first_x_tilde, info.first_theta_hat, info.first_sigma_hat,
+                info.first_sigma, 0, pe, lyap)
+        if self._l1_terms is None:  # the same types at every tick: Numba's dispatch once
+            self._l1_terms = entry(l1_terms, *args)
+        self._l1_terms(*args)
         rec["attitude_error"][i], rec["prediction_error"][i] = att[0, 0], pe[0, 0]
         rec["lyapunov"][i] = lyap[0, 0]
         if "battery" in rec:  # the sample of the step's first physics step

@@ -68,7 +68,7 @@ from ..dynamics.sensors import (
     source_sample,
 )
 from ..dynamics.wind import WindModel, initial_gusts, rng_states, wind_model, wind_step
-from ..jit import boxed, njit, prange, typed_list
+from ..jit import boxed, entry, njit, prange, typed_list
 from ..plugins import is_spec
 from ..scenarios.model import Scenario
 from ..vec3 import ZERO, Vec3, add, dot, row, store, store_row, sub, vec
@@ -530,6 +530,8 @@ class InnerLoop:
         self.buffers = inner_buffers(s, state, first_id)
         self.rate_user = user_rate(s, state)
         self.yaw = np.full(state.shape[0], math.radians(s.leader.yaw_deg))
+        self._run: Any = None  # the compiled steps and command for these buffers' types
+        self._set: Any = None
 
     @property
     def is_l1(self) -> bool:
@@ -569,16 +571,21 @@ class InnerLoop:
     def set_acceleration(self, state: Array, a_des: Array) -> None:
         """New outer-loop command: thrust and desired attitude for a desired acceleration."""
         b = self.buffers
-        set_acceleration(self.params, np.ascontiguousarray(state, dtype=float),
-                         np.ascontiguousarray(a_des, dtype=float), self.yaw, b.thrust,
-                         b.euler_des)
+        args = (self.params, np.ascontiguousarray(state, dtype=float),
+                np.ascontiguousarray(a_des, dtype=float), self.yaw, b.thrust, b.euler_des)
+        if self._set is None:  # the same types at every call: Numba's dispatch only once
+            self._set = entry(set_acceleration, *args)
+        self._set(*args)
 
     def run(self, state: Array, n: int, advance_last: bool = True) -> tuple[Array, StepInfo]:
         """Advance ``n`` physics steps from ``state`` (the last one only controlled if not
         ``advance_last``); returns the new state and the steps' diagnostics."""
         b = self.buffers
         b.state[:] = state
-        pe, smax, srate = self._steps(self.params, b, self.rate_user, n, advance_last)
+        args = (self.params, b, self.rate_user, int(n), bool(advance_last))
+        if self._run is None:
+            self._run = entry(self._steps, *args)
+        pe, smax, srate = self._run(*args)
         info = StepInfo(b.first_x_tilde.copy(), b.first_theta.copy(), b.first_sigma_hat.copy(),
                         b.first_sigma.copy(), pe, smax, srate)
         return b.state.copy(), info
