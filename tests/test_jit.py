@@ -13,6 +13,7 @@ import textwrap
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 
 import skyflock
@@ -178,3 +179,29 @@ def test_no_cached_function_calls_the_way_to_a_parallel_loop() -> None:
     assert _reaches_parallel(plugins.BUILTIN.run_ticks, seen)
     assert _reaches_parallel(copies.run_ticks, seen)
     assert _broken(tops) == []
+
+
+def test_an_entry_point_runs_the_same_code_as_the_dispatch() -> None:
+    """jit.entry: the compiled overload for the arguments' types, called directly, gives the
+    dispatcher's results bit for bit (the agents' physics steps, called both ways from the
+    same state); a plain function comes back as it is."""
+    from skyflock.sim.inner_loop import InnerLoop
+    from skyflock.sim.setup import build_trajectory, initial_state
+
+    s = load("paper-fig6", ["followers=2"])
+    state = initial_state(s, build_trajectory(s.leader, s.trajectory_params))
+    fast, slow = InnerLoop(s, state), InnerLoop(s, state)
+    a_des = np.array([[0.3, -0.2, 0.1]] * 3)
+    fast.set_acceleration(state, a_des)  # through the entry point, bound at this call
+    slow.set_acceleration(state, a_des)
+    a, _ = fast.run(state, 10)
+    b = slow.buffers
+    b.state[:] = state
+    slow._steps(slow.params, b, slow.rate_user, 10, True)  # Numba's dispatch
+    assert fast._run is not None and fast._run is not slow._steps
+    assert np.array_equal(a, b.state) and not np.array_equal(a, state)
+
+    def plain(x: float) -> float:
+        return x
+
+    assert jit.entry(plain, 1.0) is plain
