@@ -165,6 +165,8 @@ def test_pki_init_never_overwrites(pki: Path) -> None:
      "dds.domain_id: must be an integer in [0, 230] with dds.security"),
     (["dds.security='dds-security'", "dds.pki_dir='p'", "dds.config_file='c.xml'"],
      "dds.config_file: cannot be combined with dds.security"),
+    (["dds.security='dds-security'", "dds.pki_dir='p'", "dds.neighbourhood='cells'"],
+     "dds.neighbourhood: must be 'all' with dds.security"),
     (["dds.security='tls'"], "dds.security: must be one of 'none', 'dds-security'"),
 ])
 def test_security_keys_are_checked(overrides: list[str], message: str) -> None:

@@ -233,3 +233,7 @@ def _check_security(s: Scenario) -> None:
     if d.config_file:
         raise ScenarioError("dds.config_file: cannot be combined with dds.security (each vehicle "
                             "needs its own identity in the configuration skyflock builds)")
+    if d.neighbourhood != "all":
+        raise ScenarioError("dds.neighbourhood: must be 'all' with dds.security (the "
+                            "permissions skyflock writes grant the default partition only) "
+                            f"(got {d.neighbourhood!r})")
