@@ -51,6 +51,7 @@ def test_home_moves_only_past_the_margin() -> None:
     assert home([-1.01 * HYSTERESIS * size, 0.1, 5.0], size, 2, h) == (-1, 0)
     assert home([size * (1 + 0.99 * HYSTERESIS), 0.1, 0.0], size, 2, h) == (0, 0)
     assert home([size * (1 + 1.01 * HYSTERESIS), 0.1, 0.0], size, 2, h) == (1, 0)
+    assert home([math.nan, 50.0, 0.0], size, 2, h) == h  # a bad estimate moves nothing
 
 
 def test_a_follower_reads_the_leader_and_the_cells_around_its_own() -> None:

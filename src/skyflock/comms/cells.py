@@ -37,7 +37,10 @@ def cell_of(position: Sequence[float], size: float, axes: int) -> tuple[int, ...
 def home(position: Sequence[float], size: float, axes: int,
          current: tuple[int, ...] | None) -> tuple[int, ...]:
     """The vehicle's home cell: ``current`` while the vehicle is within HYSTERESIS of a cell
-    of it on every axis, else the cell it is in (``current`` None: the cell it is in)."""
+    of it on every axis, else the cell it is in (``current`` None: the cell it is in). A
+    position that is not finite (an estimate gone bad) moves nothing."""
+    if not all(math.isfinite(position[a]) for a in range(axes)):
+        return current if current is not None else (0,) * axes
     if current is not None:
         margin = HYSTERESIS * size
         if all(c * size - margin <= position[a] < (c + 1) * size + margin
