@@ -75,3 +75,27 @@ def test_the_closest_two_vehicles_two_cells_apart_can_be_is_the_reach(reach) -> 
     assert partition((2,)) not in around((0,))
     assert b[0] - a[0] >= reach - 1e-6
     assert b[0] - a[0] < reach + 1e-6  # and no larger than needed: the cells are not too big
+
+
+def test_a_sample_both_readers_of_a_move_received_is_given_once() -> None:
+    """While the old and the new reader of a move are read together, a vehicle's sample
+    that reached both comes out once, in order, and a newer one still comes out."""
+    import numpy as np
+
+    from skyflock.comms.codec import VEHICLE_DTYPE, StateBatch, encode_vehicle_state
+    from skyflock.distributed.neighbourhood import Neighbourhood, _joined
+    from skyflock.scenarios import load
+
+    def batch(*samples: tuple[int, int]) -> StateBatch:
+        data = b"".join(encode_vehicle_state(v, q, 0.0, [0.0] * 3, [0.0] * 3, [0.0] * 3,
+                                             [0.0] * 3, [0.0] * 3, 1, 1) for v, q in samples)
+        rows = np.frombuffer(data, VEHICLE_DTYPE)
+        return StateBatch(rows, [100 + v for v, _ in samples], [])
+
+    n = Neighbourhood(load("paper-fig6"), 1, np.array([3.0, 0.0, 5.0]))
+    got = n._once(_joined(batch((0, 85), (2, 40)), batch((0, 85), (0, 86), (2, 40))))
+    assert list(zip(got.rows["vehicle_id"].tolist(), got.rows["seq"].tolist(),
+                    strict=True)) == [(0, 85), (2, 40), (0, 86)]
+    assert got.writers == [100, 102, 100] and n.repeats == 2
+    later = n._once(batch((0, 86), (0, 87)))
+    assert later.rows["seq"].tolist() == [87] and n.repeats == 3

@@ -93,7 +93,7 @@ def test_sweep_row_equals_a_single_run(tmp_path: Path, engine: str) -> None:
 
 
 PROBE = """
-import json, os, sys, threading
+import json, os, sys, threading, time
 from pathlib import Path
 from skyflock.experiments.sweep import SweepSpec, jobs, warm_job
 from skyflock.experiments.sweep_engines import EngineConfig, results, start_method
@@ -101,6 +101,13 @@ from skyflock.experiments.sweep_engines import EngineConfig, results, start_meth
 def probe(job):
     from skyflock.jit import thread_cap
     from skyflock.sim import tick_loop
+    # a job this short could all go to one worker: each waits until two workers hold one
+    seen = Path(sys.argv[1]) / "pids"
+    seen.mkdir(exist_ok=True)
+    (seen / str(os.getpid())).touch()
+    end = time.monotonic() + 60
+    while len(list(seen.iterdir())) < 2 and time.monotonic() < end:
+        time.sleep(0.01)
     return {"loaded": len(tick_loop.run_ticks.signatures), "cap": thread_cap(),
             "pid": os.getpid()}
 

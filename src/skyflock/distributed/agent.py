@@ -479,6 +479,7 @@ class Agent:
             "handbacks": list(ll.handbacks) if ll else [],
             "ros2": self.ros2.statistics() if self.ros2 is not None else None,
             "cell_moves": self.cells.moves if self.cells else None,
+            "cell_move_repeats": self.cells.repeats if self.cells else None,
         }
         links = {f"{i}->{self.vid}": copy.deepcopy(ls) for i, ls in ll.links.items()} if ll else {}
         self.recorder.write(stats, self.links, self.sources, links, wait)

@@ -2,21 +2,28 @@
 
 The leader writes into the leader's partition and reads nothing. A follower writes into its
 home cell's partition and reads the leader's and the cells around its home; when its home
-moves, its writer moves at once (the instance is unregistered from the cell it leaves, so
-the readers there stop waiting for it) and its reader at its next take (the old reader is
-emptied, then deleted).
+moves, its writer moves at once (the instance is unregistered from the cell it leaves) and
+its reader at its next take (the old reader is read beside the new one for GRACE, then
+deleted).
 """
 
 from __future__ import annotations
 
+import math
+import time
 from typing import Any
 
+import numpy as np
+
 from ..comms.cells import LEADER_PARTITION, around, home, partition, size_for
-from ..comms.codec import take_vehicle_batch
+from ..comms.codec import StateBatch, take_vehicle_batch
 from ..scenarios.model import Scenario
 from .endpoint import VehicleEndpoint
 
 TAKE = 4096  # samples taken at most per tick
+# [s] after a move, how long the old reader is still read beside the new one (the writers'
+# processes discover the new reader in about 0.1 s, measured, more on a busy machine)
+GRACE = 0.5
 
 
 def reach(s: Scenario) -> float:
@@ -35,7 +42,11 @@ class Neighbourhood:
         self.vid = vid
         self.home = None if vid == 0 else home(position, self.size, self.axes, None)
         self.moves = 0  # times the home moved
+        self.repeats = 0  # samples both the old and the new reader of a move received
         self._reader_behind = False
+        self._old: Any = None  # the reader of the last home, read for GRACE after a move
+        self._old_until = -math.inf  # [s] time.monotonic() at which it goes
+        self._newest: dict[int, int] = {}  # vehicle -> newest seq given since the move
 
     def partitions(self) -> tuple[str, list[str]]:
         """(the partition it writes to, those it reads) now."""
@@ -54,14 +65,47 @@ class Neighbourhood:
             ep.write_to(partition(new), self.vid)
             self._reader_behind = True
 
-    def take(self, ep: VehicleEndpoint) -> Any:
-        """This tick's samples (``codec.take_vehicle_batch``); the reader follows the home."""
-        reader = ep.reader
-        if not self._reader_behind:
-            return take_vehicle_batch(reader, TAKE)
-        ep.read_from(around(self.home))  # type: ignore[arg-type]  # a follower's home
-        self._reader_behind = False
-        batch = take_vehicle_batch(reader, TAKE)
-        if reader is not None:
-            ep.retire(reader)
-        return batch
+    def take(self, ep: VehicleEndpoint) -> StateBatch:
+        """This tick's samples (``codec.take_vehicle_batch``); the reader follows the home.
+
+        A new reader only receives once the writers' processes have discovered it (0.1 s
+        and more on a busy machine), so for GRACE the old reader is read beside it; a sample
+        that reached both is given once (while both and for GRACE after: a repeat of a
+        vehicle's sample is dropped, not counted as its sequence going backwards)."""
+        now = time.monotonic()
+        if self._reader_behind:
+            old = ep.read_from(around(self.home))  # type: ignore[arg-type]  # a follower
+            if self._old is not None:  # moved again within GRACE: the oldest one goes
+                ep.retire(self._old)
+            self._old, self._old_until = old, now + GRACE
+            self._reader_behind = False
+        batch = take_vehicle_batch(ep.reader, TAKE)
+        if self._old is not None:
+            batch = _joined(take_vehicle_batch(self._old, TAKE), batch)
+            if now > self._old_until:
+                ep.retire(self._old)
+                self._old = None
+        elif now > self._old_until + GRACE:
+            self._newest = {}
+            return batch
+        return self._once(batch)
+
+    def _once(self, batch: StateBatch) -> StateBatch:
+        """``batch`` without the samples of a vehicle no newer than one already given."""
+        rows, newest = batch.rows, self._newest
+        keep = []
+        for vid, seq in zip(rows["vehicle_id"].tolist(), rows["seq"].tolist(), strict=True):
+            keep.append(seq > newest.get(vid, -1))
+            newest[vid] = max(seq, newest.get(vid, seq))
+        if all(keep):
+            return batch
+        self.repeats += len(keep) - sum(keep)
+        return StateBatch(rows[np.array(keep, bool)],
+                          [w for w, k in zip(batch.writers, keep, strict=True) if k],
+                          batch.others)
+
+
+def _joined(first: StateBatch, then: StateBatch) -> StateBatch:
+    """Two takes as one, ``first``'s samples first."""
+    return StateBatch(np.concatenate((first.rows, then.rows)), first.writers + then.writers,
+                      first.others + then.others)
