@@ -169,9 +169,10 @@ class VehicleEndpoint:
         self._subscribers.pop(reader).__del__()
 
     def deadline_missed(self) -> int:
-        """Cyclone's requested-deadline-missed count of every state reader so far."""
-        now = requested_deadline_missed(self.reader) if self.reader is not None else 0
-        return self._missed_before + now
+        """Cyclone's requested-deadline-missed count of every state reader so far (the
+        retired ones, and with partitions every one still open: a move's old one too)."""
+        live = list(self._subscribers) or ([self.reader] if self.reader is not None else [])
+        return self._missed_before + sum(requested_deadline_missed(r) for r in live)
 
     def owner(self, handle: int) -> int:
         """A digest of the participant of the writer ``handle`` (a sample's publication
