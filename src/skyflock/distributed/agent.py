@@ -25,7 +25,6 @@ import sys
 import time
 from collections import Counter
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 from cyclonedds.core import DDSException
@@ -65,7 +64,7 @@ from ..sim.tick_loop import crashed
 from ..trajectories.paths import Rejoin
 from .endpoint import VehicleEndpoint
 from .failover import LeaderLink, leader_topic
-from .neighbourhood import Neighbourhood
+from .neighbourhood import TAKE, Neighbourhood
 from .recorder import Recorder, TickProfile
 
 CHECKPOINT = 5.0  # [s] wall time between record flushes
@@ -360,9 +359,8 @@ class Agent:
         if self.ep.reader is None:
             return None
         cells = self.cells
-        batch = cells.take(self.ep) if cells else take_vehicle_batch(self.ep.reader, 4096)
-        # with cells, a vehicle's writers (one per cell) are one owner: its participant
-        owner = self.ep.owner if cells else _same
+        batch = cells.take(self.ep) if cells else take_vehicle_batch(self.ep.reader, TAKE)
+        owner = self.ep.owner  # with cells, a vehicle's writers (one per cell) are one owner
         for smp in batch.others:  # notices, and encodings the batch layout does not cover
             if not smp.sample_info.valid_data:  # dispose/unregister notices carry no state
                 self.events["instance_" + _instance_state(smp)] += 1
@@ -483,10 +481,6 @@ class Agent:
         }
         links = {f"{i}->{self.vid}": copy.deepcopy(ls) for i, ls in ll.links.items()} if ll else {}
         self.recorder.write(stats, self.links, self.sources, links, wait)
-
-
-def _same(handle: Any) -> Any:
-    return handle
 
 
 def _finite(x: float) -> float | None:

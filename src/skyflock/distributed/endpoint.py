@@ -110,7 +110,7 @@ class VehicleEndpoint:
         self._missed_before = 0  # deadline misses of the readers read_from retired
         self._subscribers: dict[DataReader, Subscriber] = {}  # reader -> its own subscriber
         self.write_partition: str | None = None
-        self.read_partitions: list[str] | None = None
+        self._by_participant = partitions is not None  # owner(): see there
         if partitions is None:
             self.writer = DataWriter(self.participant, topic, qos=qos)
             if reader:
@@ -159,7 +159,6 @@ class VehicleEndpoint:
         """Read the partitions ``names`` from now on: a new reader; returns the one it
         replaces (to take what it still holds, then :meth:`retire`), or None."""
         old, self.reader = self.reader, self._reader(names)
-        self.read_partitions = names
         return old
 
     def retire(self, reader: DataReader) -> None:
@@ -175,8 +174,11 @@ class VehicleEndpoint:
         return self._missed_before + sum(requested_deadline_missed(r) for r in live)
 
     def owner(self, handle: int) -> int:
-        """A digest of the participant of the writer ``handle`` (a sample's publication
-        handle), nonzero: one vehicle's writers of every cell share it."""
+        """Who wrote with ``handle`` (a sample's publication handle) for the validator: the
+        handle itself, or with partitions a nonzero digest of the writer's participant (one
+        vehicle's writers of every cell share it)."""
+        if not self._by_participant:
+            return handle
         if handle not in self._owners:
             data = self.reader.get_matched_publication_data(handle) if self.reader else None
             key = data.participant_key.bytes if data is not None else handle.to_bytes(8, "big")
