@@ -108,8 +108,11 @@ def run(quick: bool, out: Path, only: tuple[str, ...] = SECTIONS,
         skipped += s
         raw["dds"] = x
     if "launch" in only:
-        from .launchbench import SCENARIO, SCENARIO32, launch_rows
+        from .launchbench import SCENARIO, SCENARIO32, launch_rows, wake_rows
 
+        r, x = wake_rows(quick)
+        rows += r
+        raw["wake"] = x
         for key, scenario in (("launch", SCENARIO), ("launch32", SCENARIO32))[:1 if quick else 2]:
             try:
                 r, x = launch_rows(quick, out.parent, scenario)

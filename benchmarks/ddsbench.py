@@ -3,10 +3,11 @@
 Round trip: this process writes a 144-byte VehicleState on the ping topic,
 ``benchmarks.peer pong`` (another interpreter) echoes it, this process waits on a
 WaitSet for the echo; the next ping follows at once (ddsperf's ping mode). The
-``codec`` mode is the agents' own path (``comms.codec``: encode and write the
-sample, take it as a decoded batch); ``c`` goes through Cyclone's C API
-(``comms.cvehicle``: ``dds_write`` of a C struct, ``dds_take`` into preallocated
-rows, on both sides); ``library`` is cyclonedds' ``write``/``take``.
+``c`` mode is the agents' own path, Cyclone's C API (``comms.cvehicle``:
+``dds_write`` of a C struct, ``dds_take`` into preallocated rows, on both sides);
+``codec`` is the in-process DDS transport's (``comms.codec``: encode and write the
+sample through the binding, take it as a decoded batch); ``library`` is
+cyclonedds' ``write``/``take``.
 ddsperf (Debian's cyclonedds-tools) runs the same in C: ``ddsperf pong waitset``
 and ``ddsperf ping size 144 waitset``, with CYCLONEDDS_URI set to the same
 loopback-only configuration; its percentiles are reported per second, the
@@ -261,11 +262,12 @@ def dds_rows(quick: bool) -> tuple[list[Row], list[Skipped], dict]:
         raw[f"python_{mode}"] = rt
         for q in ("p50", "p99"):
             base = perf[q] if isinstance(perf, dict) else float("nan")
-            target = "ratio <= 2" if (q == "p50" and mode == "codec") else ""
-            met = (rt[q] / base <= 2.0) if target and isinstance(perf, dict) else None
+            target = "ratio <= 1.5" if (q == "p50" and mode == "c") else ""
+            met = (rt[q] / base <= 1.5) if target and isinstance(perf, dict) else None
+            path = " (the agents' path)" if mode == "c" else ""
             rows.append(Row(f"DDS round trip {q}, VehicleState {SIZE} B, 2 Python processes "
-                            f"({mode})", rt[q], "us", f"ddsperf ping/pong round trip {q}, {SIZE} B",
-                            base, target, met))
+                            f"({mode}{path})", rt[q], "us",
+                            f"ddsperf ping/pong round trip {q}, {SIZE} B", base, target, met))
     if isinstance(perf, str):
         skipped.append(Skipped("ddsperf round trip", perf))
     secs = 1.5 if quick else 5.0

@@ -7,6 +7,10 @@ figures come from the launch's merged ``metrics.json``: DDS deadline misses
 the links that carried samples (with neighbourhoods by cell, far fewer than every follower
 hearing every vehicle), late ticks (a control tick that started a period
 or more late), CPU time per agent, and the p99 age of the samples used.
+
+:func:`wake_rows` measures what bounds an agent's tick on a given machine: the same
+piece of a tick's work (an agent's receive step on 15 taken states) run right after
+a sleep of one control period, as each tick runs, and back to back.
 """
 
 from __future__ import annotations
@@ -17,6 +21,7 @@ import os
 import shutil
 import subprocess
 import sys
+import time
 import zipfile
 from pathlib import Path
 
@@ -146,3 +151,36 @@ def swarm_stalls(agents_dir: Path, period: float) -> tuple[int, float]:
     worst = max((float(lat[~near[np.clip(slot, 0, slots - 1)]].max(initial=-np.inf))
                  for slot, lat in agents), default=float("nan"))
     return len(starts), worst
+
+
+def _receive_step(rows: np.ndarray, validator) -> None:
+    """An agent's receive step on a take: the columns and the validation."""
+    from skyflock.comms.codec import columns
+
+    validator.check_batch(rows, 1.0, rows["vehicle_id"].astype(np.uint64) + 1, columns(rows))
+
+
+def wake_rows(quick: bool) -> tuple[list[Row], dict]:
+    """The receive step's time right after a 10 ms sleep against back to back, same run."""
+    from skyflock.comms.cvehicle import VEHICLE_C_DTYPE
+    from skyflock.comms.validate import SampleValidator
+
+    rows = np.zeros(15, VEHICLE_C_DTYPE)
+    rows["vehicle_id"], rows["role"], rows["values"][:, 2] = np.arange(1, 16), 1, 5.0
+    n = 100 if quick else 1000
+    times = {}
+    for pause in (0.0, 0.01):
+        v = SampleValidator(16, own_id=0)
+        took = []
+        for k in range(n + 20):
+            rows["seq"] = k + 1
+            if pause:
+                time.sleep(pause)
+            t0 = time.perf_counter()
+            _receive_step(rows, v)
+            took.append(time.perf_counter() - t0)
+        times[pause] = float(np.median(took[20:])) * 1e6
+    raw = {"back_to_back_us": times[0.0], "after_sleep_us": times[0.01], "repeats": n}
+    return [Row("an agent's receive step on 15 states (columns, validation), right after a "
+                "10 ms sleep (median)", times[0.01], "us", "the same, back to back (same run)",
+                times[0.0])], raw

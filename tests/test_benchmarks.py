@@ -22,7 +22,7 @@ SECTIONS = {
     "DDS round trip p50", "DDS throughput", "launch,", "with formation.safety = 'cbf'",
     "timeseries.csv writer", "wind.gusts = 'moderate' and motors.time_constant",
     "run.mcap writer", "sensors.enabled (mocap", "energy.enabled = true", "sweep, local engine",
-    "sweep, dask engine", "whole process (start to exit)",
+    "sweep, dask engine", "whole process (start to exit)", "an agent's receive step",
 }
 
 

@@ -82,20 +82,20 @@ def test_a_sample_both_readers_of_a_move_received_is_given_once() -> None:
     that reached both comes out once, in order, and a newer one still comes out."""
     import numpy as np
 
-    from skyflock.comms.codec import VEHICLE_DTYPE, StateBatch, encode_vehicle_state
+    from skyflock.comms.cvehicle import VEHICLE_C_DTYPE, Take
     from skyflock.distributed.neighbourhood import Neighbourhood, _joined
     from skyflock.scenarios import load
 
-    def batch(*samples: tuple[int, int]) -> StateBatch:
-        data = b"".join(encode_vehicle_state(v, q, 0.0, [0.0] * 3, [0.0] * 3, [0.0] * 3,
-                                             [0.0] * 3, [0.0] * 3, 1, 1) for v, q in samples)
-        rows = np.frombuffer(data, VEHICLE_DTYPE)
-        return StateBatch(rows, [100 + v for v, _ in samples], [])
+    def batch(*samples: tuple[int, int]) -> Take:
+        rows = np.zeros(len(samples), VEHICLE_C_DTYPE)
+        rows["vehicle_id"], rows["seq"] = zip(*samples, strict=True)
+        return Take(rows, np.array([100 + v for v, _ in samples], np.uint64),
+                    np.zeros(0, np.uint32))
 
     n = Neighbourhood(load("paper-fig6"), 1, np.array([3.0, 0.0, 5.0]))
     got = n._once(_joined(batch((0, 85), (2, 40)), batch((0, 85), (0, 86), (2, 40))))
     assert list(zip(got.rows["vehicle_id"].tolist(), got.rows["seq"].tolist(),
                     strict=True)) == [(0, 85), (2, 40), (0, 86)]
-    assert got.writers == [100, 102, 100] and n.repeats == 2
+    assert got.writers.tolist() == [100, 102, 100] and n.repeats == 2
     later = n._once(batch((0, 86), (0, 87)))
     assert later.rows["seq"].tolist() == [87] and n.repeats == 3

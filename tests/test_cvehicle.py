@@ -13,6 +13,7 @@ import json
 import shutil
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -154,6 +155,68 @@ def test_c_reader_takes_in_batches_of_its_capacity() -> None:
     finally:
         cv.close(w, r)
         del pa, pb, dom
+
+
+def test_c_endpoints_in_partitions_statuses_notices_and_writer_identity() -> None:
+    """What the agents use: endpoints in partitions (only the matching one hears), a batch
+    of everything unread past the capacity, the statuses a poll reports (matches, deadline
+    misses, counted as Cyclone counts them), an unregister's notice, and the writer's
+    participant."""
+    from cyclonedds.core import Policy, Qos
+    from cyclonedds.pub import Publisher
+    from cyclonedds.sub import Subscriber
+
+    from skyflock.comms.qos import QosProfile
+
+    domain_id, tag = fresh_domain_id(), new_tag()
+    dom = Domain(domain_id, cyclone_xml(tag))
+    pa, pb = DomainParticipant(domain_id), DomainParticipant(domain_id)
+    qos = QosProfile(deadline=0.05).to_qos()  # reliable, keep-all
+    ta, tb = (cv.CVehicleTopic(p, "cvehicle_agents", qos) for p in (pa, pb))
+    pub = Publisher(pa, qos=Qos(Policy.Partition(["cell/1"])))
+    here, there = (Subscriber(pb, qos=Qos(Policy.Partition([c]))) for c in ("cell/1", "cell/2"))
+    w = cv.CVehicleWriter(ta, qos, parent=pub)
+    r = cv.CVehicleReader(tb, qos, capacity=4, parent=here)
+    other = cv.CVehicleReader(tb, qos, parent=there)
+    try:
+        polled: dict = {}  # a poll reports the match (reading the status itself clears it)
+        assert wait_until(lambda: polled.update(r.statuses()) or "matched" in polled, timeout=10)
+        assert polled["matched"].current_count == 1 and w.matched() == 1
+        assert other.matched() == 0
+        sent = cvehicle_rows(10)
+        sent["vehicle_id"] = 7  # one instance, ten samples
+        w.write(sent)
+        got: list[cv.Take] = []
+        assert wait_until(lambda: got.append(r.batch()) or sum(len(g.rows) for g in got) >= 10,
+                          timeout=10)
+        rows = np.concatenate([g.rows for g in got])
+        # past the capacity of 4, in order (the struct's padding is not on the wire)
+        assert [x.tobytes()[:BODY] for x in rows] == [s.tobytes()[:BODY] for s in sent]
+        writers = set(np.concatenate([g.writers for g in got]).tolist())
+        (handle,) = writers
+        assert r.participant_of(handle) == bytes(pa.guid.bytes)
+        assert r.participant_of(12345) is None
+        assert other.batch().rows.size == 0
+        changes: list[int] = []  # no sample for 50 ms: a miss, as each poll reports them
+
+        def polled_misses() -> bool:
+            for kind, st in r.statuses():
+                assert kind == "deadline_missed"
+                changes.append(st.total_count_change)
+            return sum(changes) >= 2
+
+        assert wait_until(polled_misses, timeout=10)
+        w.unregister(7)  # the writer's default lifecycle disposes what it unregisters
+        notices: list[int] = []
+        assert wait_until(lambda: notices.extend(r.batch().notices.tolist()) or notices,
+                          timeout=10)
+        assert [cv.INSTANCE_STATES[s] for s in notices] == ["disposed"]
+        time.sleep(0.2)  # no deadline is due from a disposed instance: the count stops
+        polled_misses()
+        assert r.deadline_missed() == sum(changes)  # every miss, counted once by the polls
+    finally:
+        cv.close(w, r, other)
+        del pub, here, there, pa, pb, dom
 
 
 def test_bad_arguments_are_one_line_errors() -> None:

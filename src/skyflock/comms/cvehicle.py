@@ -23,6 +23,7 @@ so configuration, domain and discovery are the binding's.
 from __future__ import annotations
 
 import ctypes as ct
+from typing import NamedTuple
 
 import numpy as np
 from cyclonedds.core import DDSException
@@ -131,6 +132,48 @@ class _MatchedStatus(ct.Structure):
                 ("last_handle", ct.c_uint64)]
 
 
+class _IncompatibleQos(ct.Structure):
+    # dds_offered_incompatible_qos_status_t and dds_requested_incompatible_qos_status_t
+    _fields_ = [("total_count", ct.c_uint32), ("total_count_change", ct.c_int32),
+                ("last_policy_id", ct.c_uint32)]
+
+
+class _DeadlineMissed(ct.Structure):
+    # dds_requested_deadline_missed_status_t
+    _fields_ = [("total_count", ct.c_uint32), ("total_count_change", ct.c_int32),
+                ("last_instance_handle", ct.c_uint64)]
+
+
+class _LivelinessChanged(ct.Structure):
+    # dds_liveliness_changed_status_t
+    _fields_ = [("alive_count", ct.c_uint32), ("not_alive_count", ct.c_uint32),
+                ("alive_count_change", ct.c_int32), ("not_alive_count_change", ct.c_int32),
+                ("last_publication_handle", ct.c_uint64)]
+
+
+class _SampleLost(ct.Structure):
+    # dds_sample_lost_status_t
+    _fields_ = [("total_count", ct.c_uint32), ("total_count_change", ct.c_int32)]
+
+
+class _Endpoint(ct.Structure):
+    # dds_builtintopic_endpoint_t: the GUIDs of a matched endpoint and of its participant
+    _fields_ = [("key", ct.c_uint8 * 16), ("participant_key", ct.c_uint8 * 16),
+                ("participant_instance_handle", ct.c_uint64), ("topic_name", ct.c_char_p),
+                ("type_name", ct.c_char_p), ("qos", ct.c_void_p)]
+
+
+#: A reader's statuses (dds.h's status bits), the struct each is read into, and its getter.
+READER_STATUSES = {
+    "deadline_missed": (1 << 2, _DeadlineMissed, "dds_get_requested_deadline_missed_status"),
+    "incompatible_qos": (1 << 4, _IncompatibleQos, "dds_get_requested_incompatible_qos_status"),
+    "sample_lost": (1 << 5, _SampleLost, "dds_get_sample_lost_status"),
+    "liveliness_changed": (1 << 10, _LivelinessChanged, "dds_get_liveliness_changed_status"),
+    "matched": (1 << 12, _MatchedStatus, "dds_get_subscription_matched_status"),
+}
+_READER_MASK = sum(bit for bit, _, _ in READER_STATUSES.values())
+
+
 def _library() -> ct.CDLL:
     lib = ct.CDLL(load_cyclonedds()._name)  # the binding's libddsc: dlopen returns the same copy
     e, v, u32, i64 = ct.c_int32, ct.c_void_p, ct.c_uint32, ct.c_int64
@@ -148,6 +191,11 @@ def _library() -> ct.CDLL:
         ("dds_delete", [e], e),
         ("dds_get_publication_matched_status", [e, v], e),
         ("dds_get_subscription_matched_status", [e, v], e),
+        ("dds_unregister_instance", [e, v], e),
+        ("dds_take_status", [e, ct.POINTER(u32), u32], e),
+        *((getter, [e, v], e) for _, _, getter in READER_STATUSES.values()),
+        ("dds_get_matched_publication_data", [e, ct.c_uint64], ct.POINTER(_Endpoint)),
+        ("dds_builtintopic_free_endpoint", [ct.POINTER(_Endpoint)], None),
     ]:
         f = getattr(lib, name)
         f.argtypes, f.restype = args, res
@@ -215,13 +263,16 @@ class CVehicleTopic:
 
 
 class CVehicleWriter:
-    """Writes VEHICLE_C_DTYPE rows: one ``dds_write`` per vehicle state."""
+    """Writes VEHICLE_C_DTYPE rows: one ``dds_write`` per vehicle state.
 
-    def __init__(self, topic: CVehicleTopic, qos: Qos | None = None) -> None:
+    ``parent``: a binding ``Publisher`` to create it in (its partitions), else the participant.
+    """
+
+    def __init__(self, topic: CVehicleTopic, qos: Qos | None = None, parent=None) -> None:
         self.topic, self.lib = topic, topic.lib
         with _CQosHandle(qos) as q:
             self.handle = _check(self.lib.dds_create_writer(
-                topic.participant._ref, topic.handle, q, None), "creating a writer")
+                (parent or topic.participant)._ref, topic.handle, q, None), "creating a writer")
         self._write = self.lib.dds_write
 
     def matched(self) -> int:
@@ -237,9 +288,13 @@ class CVehicleWriter:
     def dispose(self, vehicle_id: int) -> None:
         """Dispose the instance of ``vehicle_id``: readers get a notice, a row whose
         ``valid_data`` is false (or, if they hold an unread sample of it, that sample marked)."""
-        key = np.zeros(1, VEHICLE_C_DTYPE)
-        key["vehicle_id"] = vehicle_id
-        _check(self.lib.dds_dispose(self.handle, key.ctypes.data), "dds_dispose")
+        _check(self.lib.dds_dispose(self.handle, _key(vehicle_id).ctypes.data), "dds_dispose")
+
+    def unregister(self, vehicle_id: int) -> None:
+        """Unregister the instance of ``vehicle_id`` from this writer (its readers stop
+        waiting for it: a deadline is no longer due from this writer)."""
+        _check(self.lib.dds_unregister_instance(self.handle, _key(vehicle_id).ctypes.data),
+               "dds_unregister_instance")
 
     def write(self, rows: np.ndarray) -> None:
         """Write every row of a C-contiguous VEHICLE_C_DTYPE array, in order."""
@@ -251,15 +306,19 @@ class CVehicleWriter:
 
 
 class CVehicleReader:
-    """Takes VehicleStates into preallocated rows: ``take()`` fills ``rows[:n]``, ``infos[:n]``."""
+    """Takes VehicleStates into preallocated rows: ``take()`` fills ``rows[:n]``, ``infos[:n]``.
 
-    def __init__(self, topic: CVehicleTopic, qos: Qos | None = None, capacity: int = 1024) -> None:
+    ``parent``: a binding ``Subscriber`` to create it in (its partitions), else the participant.
+    """
+
+    def __init__(self, topic: CVehicleTopic, qos: Qos | None = None, capacity: int = 1024,
+                 parent=None) -> None:
         if capacity < 1:
             raise ValueError(f"capacity: must be at least 1, got {capacity}")
         self.topic, self.lib = topic, topic.lib
         with _CQosHandle(qos) as q:
             self.handle = _check(self.lib.dds_create_reader(
-                topic.participant._ref, topic.handle, q, None), "creating a reader")
+                (parent or topic.participant)._ref, topic.handle, q, None), "creating a reader")
         self.capacity = capacity
         self.rows = np.zeros(capacity, VEHICLE_C_DTYPE)
         self.infos = np.zeros(capacity, SAMPLE_INFO_DTYPE)
@@ -298,6 +357,74 @@ class CVehicleReader:
         if ret < 0:
             raise DDSException(ret, "dds_take of VehicleStates failed")
         return ret
+
+    def batch(self) -> Take:
+        """Everything unread, as a :class:`Take` (copies: the next take reuses the buffers)."""
+        rows, writers, notices = [], [], []
+        while True:
+            n = self.take()
+            valid = self.infos["valid_data"][:n]
+            rows.append(self.rows[:n][valid])
+            writers.append(self.infos["publication_handle"][:n][valid])
+            notices.append(self.infos["instance_state"][:n][~valid])
+            if n < self.capacity:
+                break
+        if len(rows) == 1:
+            return Take(rows[0], writers[0], notices[0])
+        return Take(np.concatenate(rows), np.concatenate(writers), np.concatenate(notices))
+
+    def statuses(self) -> list[tuple[str, ct.Structure]]:
+        """The statuses that changed since the last call, each as its C struct (its
+        ``*_change`` fields: the changes since then), in READER_STATUSES' order."""
+        changed = ct.c_uint32(0)
+        _check(self.lib.dds_take_status(self.handle, ct.byref(changed), _READER_MASK),
+               "taking the reader's status changes")
+        out = []
+        for kind, (bit, struct, getter) in READER_STATUSES.items():
+            if changed.value & bit:
+                st = struct()
+                _check(getattr(self.lib, getter)(self.handle, ct.byref(st)), f"reading {kind}")
+                out.append((kind, st))
+        return out
+
+    def deadline_missed(self) -> int:
+        """Cyclone's requested-deadline-missed count of this reader so far."""
+        st = _DeadlineMissed()
+        _check(self.lib.dds_get_requested_deadline_missed_status(self.handle, ct.byref(st)),
+               "reading the deadline-missed status")
+        return int(st.total_count)
+
+    def participant_of(self, publication_handle: int) -> bytes | None:
+        """The GUID of the participant of the matched writer ``publication_handle``, or None
+        when it is no longer matched."""
+        ep = self.lib.dds_get_matched_publication_data(self.handle, publication_handle)
+        if not ep:
+            return None
+        try:
+            return bytes(ep.contents.participant_key)
+        finally:
+            self.lib.dds_builtintopic_free_endpoint(ep)
+
+
+class Take(NamedTuple):
+    """What a take returned: ``rows`` (VEHICLE_C_DTYPE) the states, in arrival order,
+    ``writers`` their publication handles (uint64); ``notices`` the instance states
+    (``INSTANCE_STATES``) of the dispose and unregister notices among them."""
+
+    rows: np.ndarray
+    writers: np.ndarray
+    notices: np.ndarray
+
+
+#: dds_instance_state_t: a notice's instance state, by name.
+INSTANCE_STATES = {16: "alive", 32: "disposed", 64: "no_writers"}
+
+
+def _key(vehicle_id: int) -> np.ndarray:
+    """A row holding only the key (what dispose and unregister read)."""
+    key = np.zeros(1, VEHICLE_C_DTYPE)
+    key["vehicle_id"] = vehicle_id
+    return key
 
 
 def close(*entities) -> None:

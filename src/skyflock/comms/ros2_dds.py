@@ -20,7 +20,14 @@ import numpy as np
 from cyclonedds.core import DDSException, Policy, Qos
 
 from . import ros2_types as rt
-from .cvehicle import SAMPLE_INFO_DTYPE, _check, _CQosHandle, _current_count, _TopicDescriptor
+from .cvehicle import (
+    SAMPLE_INFO_DTYPE,
+    _check,
+    _CQosHandle,
+    _current_count,
+    _IncompatibleQos,
+    _TopicDescriptor,
+)
 from .cvehicle import library as _cvehicle_library
 
 SENSOR_DATA = Qos(Policy.Reliability.BestEffort, Policy.Durability.Volatile,
@@ -30,13 +37,6 @@ RELIABLE = Qos(Policy.Reliability.Reliable(max_blocking_time=100_000_000),
 CLOCK = Qos(Policy.Reliability.BestEffort, Policy.Durability.Volatile, Policy.History.KeepLast(1))
 
 _FIXED_SIZE = 1 << 4  # DDS_TOPIC_FIXED_SIZE: no string, no sequence
-_OFFERED_INCOMPATIBLE_QOS, _REQUESTED_INCOMPATIBLE_QOS = 1 << 5, 1 << 6  # status ids (bits)
-
-
-class _IncompatibleQos(ct.Structure):
-    # dds_offered_incompatible_qos_status_t and dds_requested_incompatible_qos_status_t
-    _fields_ = [("total_count", ct.c_uint32), ("total_count_change", ct.c_int32),
-                ("last_policy_id", ct.c_uint32)]
 
 
 def library() -> ct.CDLL:
@@ -45,8 +45,7 @@ def library() -> ct.CDLL:
     if lib.dds_return_loan.argtypes is None:  # not declared yet
         e, v = ct.c_int32, ct.c_void_p
         for name, args in [("dds_return_loan", [e, v, ct.c_int32]),
-                           ("dds_get_offered_incompatible_qos_status", [e, v]),
-                           ("dds_get_requested_incompatible_qos_status", [e, v])]:
+                           ("dds_get_offered_incompatible_qos_status", [e, v])]:
             f = getattr(lib, name)
             f.argtypes, f.restype = args, e
     return lib

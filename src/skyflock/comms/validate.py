@@ -109,20 +109,26 @@ class SampleValidator:
             self.rejected[reason] += 1
         return reason
 
-    def check_batch(self, rows: np.ndarray, now: float, writers: list[int] | None = None,
+    def check_batch(self, rows: np.ndarray, now: float,
+                    writers: list[int] | np.ndarray | None = None,
                     cols: Columns | None = None) -> np.ndarray:
-        """:meth:`check` of every row of a ``codec.VEHICLE_DTYPE`` array, in arrival order:
-        True where accepted (reasons counted in ``rejected``); one compiled loop
-        (``batch_kernels.validate_rows``), tested equal to :meth:`check` sample by sample.
-        ``cols``: the rows' ``codec.columns``, when the caller has them already."""
+        """:meth:`check` of every row of a ``codec.VEHICLE_DTYPE`` or
+        ``cvehicle.VEHICLE_C_DTYPE`` array, in arrival order: True where accepted (reasons
+        counted in ``rejected``); one compiled loop (``batch_kernels.validate_rows``), tested
+        equal to :meth:`check` sample by sample. ``cols``: the rows' ``codec.columns``, when
+        the caller has them already; ``writers``: their publication handles."""
         n = len(rows)
         codes = np.zeros(n, np.int64)
         if n == 0:
             return codes == 0
         lim = self.limits
         c = cols if cols is not None else columns(rows)
-        w = (np.zeros(n, np.uint64) if writers is None
-             else np.array([x & _MASK for x in writers], np.uint64))
+        if writers is None:
+            w = np.zeros(n, np.uint64)
+        elif isinstance(writers, np.ndarray):  # the C path's handles: uint64 already
+            w = np.ascontiguousarray(writers, np.uint64)
+        else:
+            w = np.array([x & _MASK for x in writers], np.uint64)
         args = (c.stamp, c.values, c.vehicle_id, c.seq, c.role, c.mode, w, float(now),
                 int(self.vehicles), self.own_id if self.own_id is not None else -1,
                 self._leader, float(lim.position_bound), float(lim.speed_bound),

@@ -31,14 +31,10 @@ from cyclonedds.core import DDSException
 
 from .. import signals
 from ..comms.channel import DelayChannel
-from ..comms.codec import (
-    columns,
-    encode_vehicle_state,
-    take_vehicle_batch,
-    write_vehicle_state,
-)
+from ..comms.codec import columns
 from ..comms.config import load_xml
 from ..comms.contracts import SwarmView
+from ..comms.cvehicle import INSTANCE_STATES, VEHICLE_C_DTYPE
 from ..comms.links import LinkTable
 from ..comms.messages import FormationConfig
 from ..comms.qos import PROFILES
@@ -64,7 +60,7 @@ from ..sim.tick_loop import crashed
 from ..trajectories.paths import Rejoin
 from .endpoint import VehicleEndpoint
 from .failover import LeaderLink, leader_topic
-from .neighbourhood import TAKE, Neighbourhood
+from .neighbourhood import Neighbourhood
 from .recorder import Recorder, TickProfile
 
 CHECKPOINT = 5.0  # [s] wall time between record flushes
@@ -128,6 +124,7 @@ class Agent:
         self.events: Counter = Counter()
         self.config: FormationConfig | None = None
         self.seq = 0
+        self.out_row = _state_row(vid)  # what _publish writes
         self.sent = 0
         self.late_ticks = 0
         self.behind_ticks = 0  # begun more than failsafe.timeout after they were due
@@ -331,15 +328,16 @@ class Agent:
         known = self.inner.seen(self.state)  # the estimate, with [sensors]
         if self.cells is not None:
             self.cells.follow(self.ep, known[0, POS])
-        st = known[0].tolist()
-        sample = encode_vehicle_state(  # = VehicleState(...) serialized, without the Python walk
-            self.vid, self.seq + 1, due, st[0:3], st[3:6], self.a_des[0].tolist(), st[6:9],
-            st[9:12], 0 if self.leading else 1, int(self.mode))
+        row = self.out_row  # VehicleState's fields, as the C struct dds_write takes
+        row["seq"], row["stamp"] = self.seq + 1, due
+        row["role"], row["mode"] = 0 if self.leading else 1, int(self.mode)
+        values = row["values"][0]
+        values[0:6], values[6:9], values[9:15] = known[0, 0:6], self.a_des[0], known[0, 6:12]
         if self.leader_link is not None and not self.leader_link.publish(
                 due, known, self.a_des, self.leading, int(self.mode)):
             self.write_timeouts += 1
         try:
-            write_vehicle_state(self.ep.writer, sample)
+            self.ep.write(row)
         except DDSException as exc:
             # RELIABLE + KEEP_ALL blocks up to max_blocking_time when readers lag, then gives
             # up on this sample: count it and fly on (the next tick publishes a newer state)
@@ -355,25 +353,18 @@ class Agent:
             if ev.kind == "incompatible_qos" and not self.events[ev.kind]:
                 print(f"vehicle {self.vid}: warning: a writer offers QoS incompatible with this "
                       "reader; its samples will not arrive", file=sys.stderr, flush=True)
-            self.events[ev.kind] += 1
+            self.events[ev.kind] += ev.changes
         if self.ep.reader is None:
             return None
         cells = self.cells
-        batch = cells.take(self.ep) if cells else take_vehicle_batch(self.ep.reader, TAKE)
-        owner = self.ep.owner  # with cells, a vehicle's writers (one per cell) are one owner
-        for smp in batch.others:  # notices, and encodings the batch layout does not cover
-            if not smp.sample_info.valid_data:  # dispose/unregister notices carry no state
-                self.events["instance_" + _instance_state(smp)] += 1
-                continue
-            handle = owner(smp.sample_info.publication_handle)
-            if self.validator.check(smp, now, handle) is not None:
-                continue
-            self._arrive((smp.vehicle_id, smp.seq, smp.stamp,
-                          (*smp.position, *smp.velocity, *smp.acceleration)), now)
+        batch = cells.take(self.ep) if cells else self.ep.take()
+        for st in batch.notices.tolist():  # dispose/unregister notices carry no state
+            self.events["instance_" + INSTANCE_STATES.get(st, "alive")] += 1
         rows = batch.rows
         if len(rows):
             cols = columns(rows)  # copied once for the validator and the link table
-            ok = self.validator.check_batch(rows, now, [owner(w) for w in batch.writers]
+            owner = self.ep.owner  # with cells, a vehicle's writers (one per cell) are one owner
+            ok = self.validator.check_batch(rows, now, [owner(w) for w in batch.writers.tolist()]
                                             if cells else batch.writers, cols)
             if self.channel.active:
                 for i in np.flatnonzero(ok).tolist():
@@ -497,15 +488,11 @@ def _process_age(fallback: float) -> float:
         return fallback
 
 
-def _instance_state(smp) -> str:
-    from cyclonedds.core import InstanceState
-
-    st = smp.sample_info.instance_state
-    if st == InstanceState.NotAliveDisposed:
-        return "disposed"
-    if st == InstanceState.NotAliveNoWriters:
-        return "no_writers"
-    return "alive"
+def _state_row(vid: int) -> np.ndarray:
+    """A VehicleState row of vehicle ``vid`` for ``VehicleEndpoint.write``."""
+    row = np.zeros(1, VEHICLE_C_DTYPE)
+    row["vehicle_id"] = vid
+    return row
 
 
 # long: the options of `skyflock agent`, passed through

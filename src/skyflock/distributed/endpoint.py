@@ -1,5 +1,11 @@
-"""One vehicle's DDS endpoint: participant, state writer/reader, config topic,
-and a listener that only enqueues events (no DDS calls on DDS threads).
+"""One vehicle's DDS endpoint: participant, state writer/reader, config topic.
+
+The vehicle states go through Cyclone's C API (``comms.cvehicle``): a write is one
+``dds_write`` of a C struct, a take one ``dds_take`` into preallocated rows, with no
+Python object per sample. Their statuses (deadline missed, liveliness, incompatible
+QoS, sample lost, matches) are polled at each tick with ``dds_take_status``, so no
+Python runs on Cyclone's threads. The participant, the partitions' publishers and
+subscribers, the config and the leader topics are the binding's.
 
 With neighbourhoods by cell (``comms.cells``) the state writer and reader live in
 partitions that follow the vehicle: :meth:`VehicleEndpoint.write_to` and
@@ -10,18 +16,20 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
-import queue
 import time
 from dataclasses import dataclass
 
-from cyclonedds.core import Listener, Policy, Qos
+import numpy as np
+from cyclonedds.core import Policy, Qos
 from cyclonedds.domain import DomainParticipant
 from cyclonedds.pub import DataWriter, Publisher
 from cyclonedds.sub import DataReader, Subscriber
 from cyclonedds.topic import Topic
 
-from ..comms.compat import info_of, requested_deadline_missed
+from ..comms.compat import info_of
 from ..comms.config import WRITER_CACHE, cyclone_xml, loss_internal
+from ..comms.cvehicle import CVehicleReader, CVehicleTopic, CVehicleWriter, Take
+from ..comms.cvehicle import close as cvehicle_close
 from ..comms.dds import close, open_domain
 from ..comms.messages import (
     FORMATION_CONFIG_TOPIC,
@@ -29,20 +37,34 @@ from ..comms.messages import (
     VEHICLE_STATE_TOPIC,
     FormationConfig,
     LeaderState,
-    VehicleState,
 )
 from ..comms.qos import CONFIG_QOS, QosProfile
+
+TAKE = 1024  # samples a take holds at most (a reader takes again until it has all)
 
 
 @dataclass(frozen=True)
 class LinkEvent:
-    """A DDS status change, as the listener saw it (plain values only)."""
+    """A reader's status change, as a poll saw it (plain values only)."""
 
     kind: str  # deadline_missed | liveliness_changed | incompatible_qos | sample_lost | matched
     wall: float  # time.time() when it was seen
-    total: int = 0
+    total: int = 0  # the status's count (matched: writers matched now)
+    changes: int = 0  # how many times it changed since the last poll
     alive: int = 0
     not_alive: int = 0
+
+
+def _event(kind: str, st, wall: float) -> LinkEvent:
+    """The LinkEvent of one of ``cvehicle.READER_STATUSES``' structs."""
+    if kind == "liveliness_changed":
+        return LinkEvent(kind, wall, changes=abs(st.alive_count_change)
+                         + abs(st.not_alive_count_change), alive=st.alive_count,
+                         not_alive=st.not_alive_count)
+    if kind == "matched":
+        return LinkEvent(kind, wall, total=st.current_count,
+                         changes=abs(st.current_count_change))
+    return LinkEvent(kind, wall, total=st.total_count, changes=st.total_count_change)
 
 
 @dataclass(frozen=True)
@@ -59,30 +81,6 @@ class LeaderTopic:
     def qos(self, profile: QosProfile) -> Qos:
         p = dataclasses.replace(profile, liveliness="automatic", lease=self.lease)
         return Qos(*p.to_qos(), Policy.Ownership.Exclusive)
-
-
-class _EventListener(Listener):
-    """Turns DDS callbacks into queue entries; does nothing else."""
-
-    def __init__(self, events: queue.SimpleQueue) -> None:
-        super().__init__()
-        self.events = events
-
-    def on_requested_deadline_missed(self, reader, status) -> None:
-        self.events.put(LinkEvent("deadline_missed", time.time(), total=status.total_count))
-
-    def on_liveliness_changed(self, reader, status) -> None:
-        self.events.put(LinkEvent("liveliness_changed", time.time(),
-                                  alive=status.alive_count, not_alive=status.not_alive_count))
-
-    def on_requested_incompatible_qos(self, reader, status) -> None:
-        self.events.put(LinkEvent("incompatible_qos", time.time(), total=status.total_count))
-
-    def on_sample_lost(self, reader, status) -> None:
-        self.events.put(LinkEvent("sample_lost", time.time(), total=status.total_count))
-
-    def on_subscription_matched(self, reader, status) -> None:
-        self.events.put(LinkEvent("matched", time.time(), total=status.current_count))
 
 
 class VehicleEndpoint:
@@ -102,17 +100,17 @@ class VehicleEndpoint:
             extra_internal=WRITER_CACHE + loss_internal(xmit_loss), security=security))
         self.participant = DomainParticipant(domain_id)
         self.qos = qos = profile.to_qos()
-        self.topic = topic = Topic(self.participant, VEHICLE_STATE_TOPIC, VehicleState, qos=qos)
-        self.events: queue.SimpleQueue = queue.SimpleQueue()
-        self.reader: DataReader | None = None
-        self._writers: dict[str, DataWriter] = {}  # partition -> the state writer there
+        self.topic = CVehicleTopic(self.participant, VEHICLE_STATE_TOPIC, qos)
+        self.reader: CVehicleReader | None = None
+        self._writers: dict[str, CVehicleWriter] = {}  # partition -> the state writer there
+        self._publishers: list[Publisher] = []  # the writers' (one per partition)
         self._owners: dict[int, int] = {}  # publication handle -> its participant's digest
         self._missed_before = 0  # deadline misses of the readers read_from retired
-        self._subscribers: dict[DataReader, Subscriber] = {}  # reader -> its own subscriber
+        self._subscribers: dict[CVehicleReader, Subscriber] = {}  # reader -> its subscriber
         self.write_partition: str | None = None
         self._by_participant = partitions is not None  # owner(): see there
         if partitions is None:
-            self.writer = DataWriter(self.participant, topic, qos=qos)
+            self.writer = CVehicleWriter(self.topic, qos)
             if reader:
                 self.reader = self._reader(None)
         else:
@@ -134,44 +132,56 @@ class VehicleEndpoint:
                 self.leader_reader = DataReader(self.participant, ltopic,
                                                 qos=Qos(*lq, Policy.IgnoreLocal.Participant))
 
-    def _reader(self, partitions: list[str] | None) -> DataReader:
+    def _reader(self, partitions: list[str] | None) -> CVehicleReader:
         rqos = Qos(*self.qos, Policy.IgnoreLocal.Participant)
         if partitions is None:
-            return DataReader(self.participant, self.topic, qos=rqos,
-                              listener=_EventListener(self.events))
+            return CVehicleReader(self.topic, rqos, TAKE)
         sub = Subscriber(self.participant, qos=Qos(Policy.Partition(partitions)))
-        reader = DataReader(sub, self.topic, qos=rqos, listener=_EventListener(self.events))
+        reader = CVehicleReader(self.topic, rqos, TAKE, parent=sub)
         self._subscribers[reader] = sub
         return reader
+
+    def write(self, row: np.ndarray) -> None:
+        """Write the state in ``row`` (one C-contiguous ``VEHICLE_C_DTYPE`` row); raises
+        DDSException (DDS_RETCODE_TIMEOUT: readers lag past max_blocking_time)."""
+        self.writer.write_address(row.ctypes.data)
+
+    def take(self, reader: CVehicleReader | None = None) -> Take:
+        """What the state reader (or ``reader``, a retired one) holds unread."""
+        r = reader or self.reader
+        assert r is not None, "a vehicle without a reader takes nothing"
+        return r.batch()
 
     def write_to(self, name: str, vehicle_id: int | None) -> None:
         """Write the state into partition ``name`` from now on; ``vehicle_id``'s instance is
         unregistered from the writer it leaves (its readers stop waiting for it)."""
         if vehicle_id is not None and self.write_partition is not None:
-            self.writer.unregister_instance(VehicleState(
-                vehicle_id, 0, 0.0, [0.0] * 3, [0.0] * 3, [0.0] * 3, [0.0] * 3, [0.0] * 3, 0, 0))
+            self.writer.unregister(vehicle_id)
         if name not in self._writers:  # kept: a vehicle back in a cell finds its writer there
             pub = Publisher(self.participant, qos=Qos(Policy.Partition([name])))
-            self._writers[name] = DataWriter(pub, self.topic, qos=self.qos)
+            self._publishers.append(pub)  # a binding entity is deleted with its last reference
+            self._writers[name] = CVehicleWriter(self.topic, self.qos, parent=pub)
         self.writer, self.write_partition = self._writers[name], name
 
-    def read_from(self, names: list[str]) -> DataReader | None:
+    def read_from(self, names: list[str]) -> CVehicleReader | None:
         """Read the partitions ``names`` from now on: a new reader; returns the one it
         replaces (to take what it still holds, then :meth:`retire`), or None."""
         old, self.reader = self.reader, self._reader(names)
         return old
 
-    def retire(self, reader: DataReader) -> None:
+    def retire(self, reader: CVehicleReader) -> None:
         """Delete a reader :meth:`read_from` replaced, keeping its deadline misses."""
-        self._missed_before += requested_deadline_missed(reader)
-        reader.__del__()
+        self._missed_before += reader.deadline_missed()
+        cvehicle_close(reader)
         self._subscribers.pop(reader).__del__()
+
+    def _live(self) -> list[CVehicleReader]:
+        return list(self._subscribers) or ([self.reader] if self.reader is not None else [])
 
     def deadline_missed(self) -> int:
         """Cyclone's requested-deadline-missed count of every state reader so far (the
         retired ones, and with partitions every one still open: a move's old one too)."""
-        live = list(self._subscribers) or ([self.reader] if self.reader is not None else [])
-        return self._missed_before + sum(requested_deadline_missed(r) for r in live)
+        return self._missed_before + sum(r.deadline_missed() for r in self._live())
 
     def owner(self, handle: int) -> int:
         """Who wrote with ``handle`` (a sample's publication handle) for the validator: the
@@ -180,19 +190,17 @@ class VehicleEndpoint:
         if not self._by_participant:
             return handle
         if handle not in self._owners:
-            data = self.reader.get_matched_publication_data(handle) if self.reader else None
-            key = data.participant_key.bytes if data is not None else handle.to_bytes(8, "big")
-            self._owners[handle] = int.from_bytes(
-                hashlib.blake2b(key, digest_size=8).digest(), "big") | 1
+            key = self.reader.participant_of(handle) if self.reader else None
+            self._owners[handle] = int.from_bytes(hashlib.blake2b(
+                key or handle.to_bytes(8, "big"), digest_size=8).digest(), "big") | 1
         return self._owners[handle]
 
     def drain_events(self) -> list[LinkEvent]:
-        out = []
-        while True:
-            try:
-                out.append(self.events.get_nowait())
-            except queue.Empty:
-                return out
+        """The state readers' status changes since the last call (polled: Cyclone keeps them)."""
+        now, out = time.time(), []
+        for reader in self._live():
+            out += [_event(kind, st, now) for kind, st in reader.statuses()]
+        return out
 
     def wait_config(self, timeout: float) -> FormationConfig | None:
         """The leader's FormationConfig (TRANSIENT_LOCAL: arrives even if we are late)."""

@@ -84,8 +84,8 @@ def warm_kernels(s: Scenario) -> None:
 
 def _warm(s: Scenario) -> None:
     """The calls of :func:`warm_kernels`."""
-    from ..comms.codec import VEHICLE_DTYPE, encode_vehicle_state
     from ..comms.contracts import SwarmView
+    from ..comms.cvehicle import VEHICLE_C_DTYPE
     from ..comms.links import LinkTable
     from ..comms.validate import SampleValidator
     from ..sim.inner_loop import InnerLoop, attitude_errors, l1_terms
@@ -119,11 +119,10 @@ def _warm(s: Scenario) -> None:
     attitude_errors(st, inner.euler_des, 0, one)
     l1_terms(inner.params, info.first_x_tilde, info.first_theta_hat, info.first_sigma_hat,
              info.first_sigma, 0, one, one.copy())
-    # the receive path: one encoded sample through the validator and the link table
-    p = full[0].tolist()
-    rows = np.frombuffer(encode_vehicle_state(0, 1, 0.0, p[0:3], p[3:6], [0.0] * 3, p[6:9],
-                                              p[9:12], 0, 0), VEHICLE_DTYPE)
-    SampleValidator(s.vehicles, own_id=1).check_batch(rows, 0.0, [1])
+    # the receive path: one taken sample through the validator and the link table
+    rows = np.zeros(1, VEHICLE_C_DTYPE)
+    rows["seq"], rows["values"][0, 0:6], rows["values"][0, 9:15] = 1, full[0, 0:6], full[0, 6:12]
+    SampleValidator(s.vehicles, own_id=1).check_batch(rows, 0.0, np.ones(1, np.uint64))
     table = LinkTable(s.vehicles, 0.02)
     table.record(rows["vehicle_id"], rows["seq"], rows["stamp"], 0.0, np.ones(1, bool))
     table.record_and_keep(np.ones(1, bool), rows, 0.0, 0.0, np.zeros((s.vehicles, 9)),

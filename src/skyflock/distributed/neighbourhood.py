@@ -16,11 +16,10 @@ from typing import Any
 import numpy as np
 
 from ..comms.cells import LEADER_PARTITION, around, home, partition, size_for
-from ..comms.codec import StateBatch, take_vehicle_batch
+from ..comms.cvehicle import Take
 from ..scenarios.model import Scenario
 from .endpoint import VehicleEndpoint
 
-TAKE = 4096  # samples taken at most per tick
 # [s] after a move, how long the old reader is still read beside the new one (the writers'
 # processes discover the new reader in about 0.1 s, measured, more on a busy machine)
 GRACE = 0.5
@@ -65,8 +64,8 @@ class Neighbourhood:
             ep.write_to(partition(new), self.vid)
             self._reader_behind = True
 
-    def take(self, ep: VehicleEndpoint) -> StateBatch:
-        """This tick's samples (``codec.take_vehicle_batch``); the reader follows the home.
+    def take(self, ep: VehicleEndpoint) -> Take:
+        """This tick's samples (``VehicleEndpoint.take``); the reader follows the home.
 
         A new reader only receives once the writers' processes have discovered it (0.1 s
         and more on a busy machine), so for GRACE the old reader is read beside it; a sample
@@ -79,9 +78,9 @@ class Neighbourhood:
                 ep.retire(self._old)
             self._old, self._old_until = old, now + GRACE
             self._reader_behind = False
-        batch = take_vehicle_batch(ep.reader, TAKE)
+        batch = ep.take()
         if self._old is not None:
-            batch = _joined(take_vehicle_batch(self._old, TAKE), batch)
+            batch = _joined(ep.take(self._old), batch)
             if now > self._old_until:
                 ep.retire(self._old)
                 self._old = None
@@ -90,7 +89,7 @@ class Neighbourhood:
             return batch
         return self._once(batch)
 
-    def _once(self, batch: StateBatch) -> StateBatch:
+    def _once(self, batch: Take) -> Take:
         """``batch`` without the samples of a vehicle no newer than one already given."""
         rows, newest = batch.rows, self._newest
         keep = []
@@ -100,12 +99,10 @@ class Neighbourhood:
         if all(keep):
             return batch
         self.repeats += len(keep) - sum(keep)
-        return StateBatch(rows[np.array(keep, bool)],
-                          [w for w, k in zip(batch.writers, keep, strict=True) if k],
-                          batch.others)
+        kept = np.array(keep, bool)
+        return Take(rows[kept], batch.writers[kept], batch.notices)
 
 
-def _joined(first: StateBatch, then: StateBatch) -> StateBatch:
+def _joined(first: Take, then: Take) -> Take:
     """Two takes as one, ``first``'s samples first."""
-    return StateBatch(np.concatenate((first.rows, then.rows)), first.writers + then.writers,
-                      first.others + then.others)
+    return Take(*(np.concatenate((a, b)) for a, b in zip(first, then, strict=True)))
