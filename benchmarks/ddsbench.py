@@ -100,8 +100,8 @@ def _c_round_trip(tag: str, count: int) -> list[float]:
         for i in range(count + 500):
             t = time.perf_counter()
             writer.write_address(addr)
-            while not reader.take():
-                reader.wait(1_000_000_000)
+            while not (reader.wait(1_000_000_000) and reader.take()):  # as ddsperf: wait, take
+                pass
             if i >= 500:
                 rtt.append(time.perf_counter() - t)
             seq += 1
@@ -264,9 +264,9 @@ def dds_rows(quick: bool) -> tuple[list[Row], list[Skipped], dict]:
             base = perf[q] if isinstance(perf, dict) else float("nan")
             target = "ratio <= 1.5" if (q == "p50" and mode == "c") else ""
             met = (rt[q] / base <= 1.5) if target and isinstance(perf, dict) else None
-            path = " (the agents' path)" if mode == "c" else ""
+            path = "C API: the agents' path" if mode == "c" else mode
             rows.append(Row(f"DDS round trip {q}, VehicleState {SIZE} B, 2 Python processes "
-                            f"({mode}{path})", rt[q], "us",
+                            f"({path})", rt[q], "us",
                             f"ddsperf ping/pong round trip {q}, {SIZE} B", base, target, met))
     if isinstance(perf, str):
         skipped.append(Skipped("ddsperf round trip", perf))

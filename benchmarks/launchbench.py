@@ -153,34 +153,30 @@ def swarm_stalls(agents_dir: Path, period: float) -> tuple[int, float]:
     return len(starts), worst
 
 
-def _receive_step(rows: np.ndarray, validator) -> None:
-    """An agent's receive step on a take: the columns and the validation."""
-    from skyflock.comms.codec import columns
-
-    validator.check_batch(rows, 1.0, rows["vehicle_id"].astype(np.uint64) + 1, columns(rows))
-
-
 def wake_rows(quick: bool) -> tuple[list[Row], dict]:
     """The receive step's time right after a 10 ms sleep against back to back, same run."""
     from skyflock.comms.cvehicle import VEHICLE_C_DTYPE
+    from skyflock.comms.links import LinkTable
     from skyflock.comms.validate import SampleValidator
 
     rows = np.zeros(15, VEHICLE_C_DTYPE)
     rows["vehicle_id"], rows["role"], rows["values"][:, 2] = np.arange(1, 16), 1, 5.0
+    writers = np.arange(1, 16, dtype=np.uint64)
     n = 100 if quick else 1000
     times = {}
     for pause in (0.0, 0.01):
-        v = SampleValidator(16, own_id=0)
+        v, links = SampleValidator(16, own_id=0), LinkTable(16, 0.02)
+        known, stamps = np.zeros((16, 9)), np.zeros(16)
         took = []
         for k in range(n + 20):
             rows["seq"] = k + 1
             if pause:
                 time.sleep(pause)
             t0 = time.perf_counter()
-            _receive_step(rows, v)
+            v.check_and_keep(rows, writers, 1.0, links, 0.0, known, stamps)
             took.append(time.perf_counter() - t0)
         times[pause] = float(np.median(took[20:])) * 1e6
     raw = {"back_to_back_us": times[0.0], "after_sleep_us": times[0.01], "repeats": n}
-    return [Row("an agent's receive step on 15 states (columns, validation), right after a "
-                "10 ms sleep (median)", times[0.01], "us", "the same, back to back (same run)",
-                times[0.0])], raw
+    return [Row("an agent's receive step on 15 states (validation, link table and known "
+                "states: one compiled call), right after a 10 ms sleep (median)", times[0.01],
+                "us", "the same, back to back (same run)", times[0.0])], raw

@@ -107,3 +107,41 @@ def test_batch_check_equals_sample_by_sample(batches, steps) -> None:
         assert many.check_batch(rows, now, writers).tolist() == [r is None for r in expected]
         assert many.rejected == one.rejected
         assert many.last_seq == one.last_seq and many.owner == one.owner
+
+
+@fast(200)
+@given(st.lists(st.lists(st.tuples(_plausible() | raw_vehicle_states(), st.integers(1, 3)),
+                         max_size=8), min_size=1, max_size=4),
+       st.lists(st.floats(0.0, 1.5), min_size=4, max_size=4))
+def test_a_take_checked_and_kept_in_one_call_equals_the_two_steps(batches, steps) -> None:
+    """check_and_keep on C rows (the agents' take) gives the codes, the counts, the validator's
+    and the link table's state and the known states of check_batch then record_and_keep."""
+    from skyflock.comms.batch_kernels import CHECKS
+    from skyflock.comms.cvehicle import VEHICLE_C_DTYPE
+    from skyflock.comms.links import LinkTable
+
+    def side():
+        return (SampleValidator(5, own_id=2, leaders=frozenset({0, 3})), LinkTable(5, 0.5),
+                np.full((5, 9), np.nan), np.full(5, -np.inf))
+
+    (v1, l1, k1, s1), (v2, l2, k2, s2) = side(), side()
+    now = 0.0
+    for batch, dt in zip(batches, steps, strict=False):
+        now += dt
+        data = b"".join(encode_vehicle_state(*fields(s)) for s, _ in batch)
+        wire = np.frombuffer(data, VEHICLE_DTYPE)
+        rows = np.zeros(len(batch), VEHICLE_C_DTYPE)
+        for name in VEHICLE_C_DTYPE.names:
+            if name:
+                rows[name] = wire[name]
+        writers = np.array([w for _, w in batch], np.uint64)
+        ok = v1.check_batch(wire, now, writers)
+        l1.record_and_keep(ok, wire, 0.5, now, k1, s1)
+        codes = v2.check_and_keep(rows, writers, now, l2, 0.5, k2, s2)
+        assert (codes == 0).tolist() == ok.tolist()
+        assert all(c == 0 or CHECKS[c - 1] in v2.rejected for c in codes.tolist())
+        assert v2.rejected == v1.rejected
+        assert v2.last_seq == v1.last_seq and v2.owner == v1.owner
+        for a, b in zip(l1.kernel_state(), l2.kernel_state(), strict=True):
+            assert np.array_equal(a, b, equal_nan=True)
+        assert np.array_equal(k1, k2, equal_nan=True) and np.array_equal(s1, s2)

@@ -1,7 +1,8 @@
 """Compiled loops over one take of vehicle states (the agents' receive path).
 
 A follower hears every other vehicle at every tick: a dozen NumPy calls on
-fifteen rows cost more than the rows themselves. These two loops do the
+fifteen rows cost more than the rows themselves (and several times more right
+after the process wakes for its tick). These loops do the
 checks of :class:`~skyflock.comms.validate.SampleValidator`, the bookkeeping
 of :class:`~skyflock.comms.links.LinkTable` and the agent's latest-state table
 row by row in arrival order, compiled with Numba (plain Python without it); the tests check them
@@ -11,6 +12,8 @@ against the sample-by-sample code they replace.
 from __future__ import annotations
 
 import math
+
+import numpy as np
 
 from ..jit import njit
 from .ages import _bin
@@ -139,3 +142,31 @@ def use_rows(ok, vid, seq, stamp, values, keep_from, now, deadline, received, lo
             for k in range(known.shape[1]):
                 known[v, k] = values[i, k]
             known_stamp[v] = stamp[i]
+
+
+# long: the validator's arrays and limits, then the link table's and the known states, one by
+# one (an array read out of a tuple in a loop is reference-counted at every use)
+@njit(cache=True)
+def receive_rows(rows, writer, now, vehicles, own_id, leader, pos_bound, speed_bound,
+                 future_tolerance, modes, rebind_after, last_seq, owner, heard, pinned,
+                 keep_from, deadline, received, lost, misses, link_seq, last_arrival, ages,
+                 age_max, known, known_stamp):
+    """A take of C rows (``cvehicle.VEHICLE_C_DTYPE``) from the writers ``writer``, in one
+    call: ``validate_rows`` on the validator's arrays, then ``use_rows`` of the accepted rows
+    on the link table's and the known states. Returns validate_rows' codes (0: accepted)."""
+    n = rows.shape[0]
+    stamp, vid, seq = np.empty(n), np.empty(n, np.int64), np.empty(n, np.int64)
+    role, mode = np.empty(n, np.int64), np.empty(n, np.int64)
+    values = np.empty((n, rows[0].values.size if n else 0))
+    for i in range(n):
+        r = rows[i]
+        stamp[i], vid[i], seq[i], role[i], mode[i] = r.stamp, r.vehicle_id, r.seq, r.role, r.mode
+        for k in range(values.shape[1]):
+            values[i, k] = r.values[k]
+    codes = np.zeros(n, np.int64)
+    validate_rows(stamp, values, vid, seq, role, mode, writer, now, vehicles, own_id, leader,
+                  pos_bound, speed_bound, future_tolerance, modes, rebind_after, last_seq,
+                  owner, heard, pinned, codes)
+    use_rows(codes == 0, vid, seq, stamp, values, keep_from, now, deadline, received, lost,
+             misses, link_seq, last_arrival, ages, age_max, known, known_stamp)
+    return codes

@@ -66,9 +66,8 @@ class LinkTable:
         """:meth:`record_and_keep` of samples given as columns (contiguous arrays)."""
         c = np.ascontiguousarray
         args = (c(ok, np.bool_), c(vid, np.int64), c(seq, np.int64), c(stamp, np.float64),
-                c(values, np.float64), float(keep_from), float(now), float(self.deadline),
-                self.received, self.lost, self.deadline_misses, self.last_seq,
-                self.last_arrival, self.ages, self.age_max, known, known_stamp)
+                c(values, np.float64), float(keep_from), float(now), *self.kernel_state(),
+                known, known_stamp)
         # the types the caller's arrays can vary in: one compiled entry for each
         key = (args[4].ndim, known.dtype.str, known.ndim, known.flags.c_contiguous,
                known_stamp.dtype.str, known_stamp.ndim, known_stamp.flags.c_contiguous)
@@ -76,6 +75,11 @@ class LinkTable:
         if kernel is None:
             kernel = self._kernels[key] = entry(use_rows, *args)
         kernel(*args)
+
+    def kernel_state(self) -> tuple:
+        """use_rows' arguments from ``deadline`` to ``age_max``: the table's arrays."""
+        return (float(self.deadline), self.received, self.lost, self.deadline_misses,
+                self.last_seq, self.last_arrival, self.ages, self.age_max)
 
     def copy(self) -> LinkTable:
         other = LinkTable.__new__(LinkTable)

@@ -31,8 +31,9 @@ from typing import Any
 import numpy as np
 
 from ..jit import entry
-from .batch_kernels import CHECKS, NO_WRITER, validate_rows
+from .batch_kernels import CHECKS, NO_WRITER, receive_rows, validate_rows
 from .codec import Columns, columns
+from .links import LinkTable
 from .messages import VehicleState
 
 REASONS = (
@@ -76,6 +77,7 @@ class SampleValidator:
         self._pinned = np.zeros(n, np.uint64)  # the only writer ever accepted (NO_WRITER: any)
         self._leader = np.array([v in self.leaders for v in range(n)], bool)
         self._kernel: Any = None  # validate_rows for these arrays' types
+        self._take_kernel: Any = None  # receive_rows for these arrays' types
 
     @property
     def last_seq(self) -> dict[int, int]:
@@ -121,26 +123,43 @@ class SampleValidator:
         codes = np.zeros(n, np.int64)
         if n == 0:
             return codes == 0
-        lim = self.limits
         c = cols if cols is not None else columns(rows)
-        if writers is None:
-            w = np.zeros(n, np.uint64)
-        elif isinstance(writers, np.ndarray):  # the C path's handles: uint64 already
-            w = np.ascontiguousarray(writers, np.uint64)
-        else:
-            w = np.array([x & _MASK for x in writers], np.uint64)
-        args = (c.stamp, c.values, c.vehicle_id, c.seq, c.role, c.mode, w, float(now),
-                int(self.vehicles), self.own_id if self.own_id is not None else -1,
-                self._leader, float(lim.position_bound), float(lim.speed_bound),
-                float(lim.future_tolerance), MODES.stop, float(lim.rebind_after), self._last,
-                self._owner, self._heard, self._pinned, codes)
+        args = (c.stamp, c.values, c.vehicle_id, c.seq, c.role, c.mode, _handles(writers, n),
+                *self._kernel_state(now), codes)
         if self._kernel is None:  # the same types at every take: Numba's dispatch once
             self._kernel = entry(validate_rows, *args)
         self._kernel(*args)
+        self._count(codes)
+        return codes == 0
+
+    # long: the take, and where its accepted states go (the link table, the known states)
+    def check_and_keep(self, rows: np.ndarray, writers: np.ndarray, now: float,
+                       links: LinkTable, keep_from: float, known: np.ndarray,
+                       known_stamp: np.ndarray) -> np.ndarray:
+        """:meth:`check_batch` of a take of ``cvehicle.VEHICLE_C_DTYPE`` rows from the
+        publication handles ``writers`` (uint64), then ``links.record_and_keep`` of the
+        accepted ones, in one compiled call (``batch_kernels.receive_rows``). Returns the
+        codes of ``batch_kernels.CHECKS`` (0: accepted). The same arrays at every call."""
+        args = (rows, writers, *self._kernel_state(now), float(keep_from),
+                *links.kernel_state(), known, known_stamp)
+        if self._take_kernel is None:
+            self._take_kernel = entry(receive_rows, *args)
+        codes = self._take_kernel(*args)
+        self._count(codes)
+        return codes
+
+    def _kernel_state(self, now: float) -> tuple:
+        """validate_rows' arguments from ``now`` to ``pinned``: the limits and the state."""
+        lim = self.limits
+        return (float(now), int(self.vehicles), self.own_id if self.own_id is not None else -1,
+                self._leader, float(lim.position_bound), float(lim.speed_bound),
+                float(lim.future_tolerance), MODES.stop, float(lim.rebind_after), self._last,
+                self._owner, self._heard, self._pinned)
+
+    def _count(self, codes: np.ndarray) -> None:
         if codes.any():
             for c in codes[codes > 0].tolist():
                 self.rejected[CHECKS[c - 1]] += 1
-        return codes == 0
 
     def _ownership(self, vid: int, writer: int, now: float) -> str | None:
         if self._pinned[vid] != NO_WRITER:
@@ -180,3 +199,12 @@ class SampleValidator:
                 not held or now - self._heard[vid] <= self.limits.rebind_after):
             return "sequence_backwards"
         return None
+
+
+def _handles(writers: list[int] | np.ndarray | None, n: int) -> np.ndarray:
+    """Publication handles as validate_rows takes them (uint64; NO_WRITER: not known)."""
+    if writers is None:
+        return np.zeros(n, np.uint64)
+    if isinstance(writers, np.ndarray):  # the C path's handles: uint64 already
+        return np.ascontiguousarray(writers, np.uint64)
+    return np.array([x & _MASK for x in writers], np.uint64)

@@ -31,7 +31,6 @@ from cyclonedds.core import DDSException
 
 from .. import signals
 from ..comms.channel import DelayChannel
-from ..comms.codec import columns
 from ..comms.config import load_xml
 from ..comms.contracts import SwarmView
 from ..comms.cvehicle import INSTANCE_STATES, VEHICLE_C_DTYPE
@@ -362,17 +361,17 @@ class Agent:
             self.events["instance_" + INSTANCE_STATES.get(st, "alive")] += 1
         rows = batch.rows
         if len(rows):
-            cols = columns(rows)  # copied once for the validator and the link table
-            owner = self.ep.owner  # with cells, a vehicle's writers (one per cell) are one owner
-            ok = self.validator.check_batch(rows, now, [owner(w) for w in batch.writers.tolist()]
-                                            if cells else batch.writers, cols)
+            writers = batch.writers
+            if cells:  # a vehicle's writers (one per cell) are one owner
+                writers = np.array([self.ep.owner(w) for w in writers.tolist()], np.uint64)
             if self.channel.active:
+                ok = self.validator.check_batch(rows, now, writers)
                 for i in np.flatnonzero(ok).tolist():
                     self.channel.push(now, (int(rows["vehicle_id"][i]), int(rows["seq"][i]),
                                             float(rows["stamp"][i]), rows["values"][i, 0:9]))
-            else:  # a foreign leader's backlog from before the common start is not an age
-                self.links.record_and_keep(ok, rows, self.start_at, now, self.known,
-                                           self.known_stamp, cols)
+            else:  # one compiled call; a foreign leader's backlog before the start is no age
+                self.validator.check_and_keep(rows, writers, now, self.links, self.start_at,
+                                              self.known, self.known_stamp)
         for sample in self.channel.ready(now):
             self._use(sample, now)
         peers = self.known[1:, 0:3].copy()

@@ -124,6 +124,9 @@ def _warm(s: Scenario) -> None:
     rows["seq"], rows["values"][0, 0:6], rows["values"][0, 9:15] = 1, full[0, 0:6], full[0, 6:12]
     SampleValidator(s.vehicles, own_id=1).check_batch(rows, 0.0, np.ones(1, np.uint64))
     table = LinkTable(s.vehicles, 0.02)
+    SampleValidator(s.vehicles, own_id=1).check_and_keep(
+        rows, np.ones(1, np.uint64), 0.0, table, 0.0, np.zeros((s.vehicles, 9)),
+        np.zeros(s.vehicles))
     table.record(rows["vehicle_id"], rows["seq"], rows["stamp"], 0.0, np.ones(1, bool))
     table.record_and_keep(np.ones(1, bool), rows, 0.0, 0.0, np.zeros((s.vehicles, 9)),
                           np.zeros(s.vehicles))
