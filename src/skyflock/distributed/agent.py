@@ -411,15 +411,8 @@ class Agent:
             self.mode = Mode.FORMATION
         self.leading = lead
 
-    def _arrive(self, sample: tuple, now: float) -> None:
-        """An accepted sample: to the controller now, or after the emulated delay."""
-        if self.channel.active:
-            self.channel.push(now, sample)
-        else:
-            self._use(sample, now)
-
     def _use(self, sample: tuple, now: float) -> None:
-        """The controller gets a sample (after the emulated delay, if any)."""
+        """The controller gets a sample the emulated delay (``faults.delay``) held back."""
         vid, seq, stamp, values = sample
         # a foreign leader's backlog from before the common start is not an age
         self.links.keep(np.ones(1, bool), np.array([vid], np.int64), np.array([seq], np.int64),
