@@ -218,10 +218,15 @@ def _check(ret: int, what: str) -> int:
     return ret
 
 
+def _status(getter, handle: int, struct: type[ct.Structure], what: str) -> ct.Structure:
+    """One status of entity ``handle``, read into ``struct`` by the C ``getter``."""
+    st = struct()
+    _check(getter(handle, ct.byref(st)), f"reading {what}")
+    return st
+
+
 def _current_count(get_matched_status, handle: int) -> int:
-    st = _MatchedStatus()
-    _check(get_matched_status(handle, ct.byref(st)), "reading the matched status")
-    return st.current_count
+    return _status(get_matched_status, handle, _MatchedStatus, "the matched status").current_count
 
 
 class _CQosHandle:
@@ -379,20 +384,13 @@ class CVehicleReader:
         changed = ct.c_uint32(0)
         _check(self.lib.dds_take_status(self.handle, ct.byref(changed), _READER_MASK),
                "taking the reader's status changes")
-        out = []
-        for kind, (bit, struct, getter) in READER_STATUSES.items():
-            if changed.value & bit:
-                st = struct()
-                _check(getattr(self.lib, getter)(self.handle, ct.byref(st)), f"reading {kind}")
-                out.append((kind, st))
-        return out
+        return [(kind, _status(getattr(self.lib, getter), self.handle, struct, kind))
+                for kind, (bit, struct, getter) in READER_STATUSES.items() if changed.value & bit]
 
     def deadline_missed(self) -> int:
         """Cyclone's requested-deadline-missed count of this reader so far."""
-        st = _DeadlineMissed()
-        _check(self.lib.dds_get_requested_deadline_missed_status(self.handle, ct.byref(st)),
-               "reading the deadline-missed status")
-        return int(st.total_count)
+        return int(_status(self.lib.dds_get_requested_deadline_missed_status, self.handle,
+                           _DeadlineMissed, "the deadline-missed status").total_count)
 
     def participant_of(self, publication_handle: int) -> bytes | None:
         """The GUID of the participant of the matched writer ``publication_handle``, or None
