@@ -20,6 +20,10 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
+import numpy as np
+
+from ..jit import njit
+
 LEADER_PARTITION = "skyflock/leader"  # vehicle 0 writes here; every follower reads it
 HYSTERESIS = 0.1  # [cells] how far outside its home cell a vehicle goes before it moves
 
@@ -41,12 +45,21 @@ def home(position: Sequence[float], size: float, axes: int,
     position that is not finite (an estimate gone bad) moves nothing."""
     if not all(math.isfinite(position[a]) for a in range(axes)):
         return current if current is not None else (0,) * axes
-    if current is not None:
-        margin = HYSTERESIS * size
-        if all(c * size - margin <= position[a] < (c + 1) * size + margin
-               for a, c in enumerate(current)):
-            return current
+    if current is not None and at_home(np.asarray(position, dtype=float),
+                                       np.array(current, np.int64), size):
+        return current
     return cell_of(position, size, axes)
+
+
+@njit(cache=True)
+def at_home(position, cell, size):
+    """Whether ``position`` [m] is within HYSTERESIS of home ``cell`` on each of its axes
+    (an agent's compiled loop asks at every tick; False: :func:`home` moves it)."""
+    margin = HYSTERESIS * size
+    for a in range(cell.shape[0]):
+        if not cell[a] * size - margin <= position[a] < (cell[a] + 1) * size + margin:
+            return False
+    return True
 
 
 def partition(cell: tuple[int, ...]) -> str:

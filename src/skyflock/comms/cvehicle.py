@@ -30,6 +30,7 @@ from cyclonedds.core import DDSException
 from cyclonedds.internal import load_cyclonedds
 from cyclonedds.qos import Qos, _CQos
 
+from ..jit import njit
 from .layout import Field, Primitive, c_dtype, c_offsets, idl, layout
 from .messages import VehicleState
 
@@ -171,7 +172,7 @@ READER_STATUSES = {
     "liveliness_changed": (1 << 10, _LivelinessChanged, "dds_get_liveliness_changed_status"),
     "matched": (1 << 12, _MatchedStatus, "dds_get_subscription_matched_status"),
 }
-_READER_MASK = sum(bit for bit, _, _ in READER_STATUSES.values())
+READER_MASK = sum(bit for bit, _, _ in READER_STATUSES.values())
 
 
 def _library() -> ct.CDLL:
@@ -329,7 +330,7 @@ class CVehicleReader:
         self.infos = np.zeros(capacity, SAMPLE_INFO_DTYPE)
         base, size = self.rows.ctypes.data, VEHICLE_C_DTYPE.itemsize
         self._bufs = (ct.c_void_p * capacity)(*(base + k * size for k in range(capacity)))
-        self._bufs_ptr = ct.cast(self._bufs, ct.c_void_p).value
+        self._bufs_ptr = int(ct.cast(self._bufs, ct.c_void_p).value or 0)
         self._infos_ptr = self.infos.ctypes.data
         self._take = self.lib.dds_take
         lib = self.lib
@@ -339,6 +340,11 @@ class CVehicleReader:
         _check(lib.dds_waitset_attach(self.waitset, self._cond, self._cond),
                "attaching the read condition")
         self._wait = self.lib.dds_waitset_wait
+
+    @property
+    def buffers(self) -> int:
+        """The address of the row pointers ``dds_take`` fills (``rows``' rows, in order)."""
+        return self._bufs_ptr
 
     def matched(self) -> int:
         """How many writers this reader is matched with now."""
@@ -382,7 +388,7 @@ class CVehicleReader:
         """The statuses that changed since the last call, each as its C struct (its
         ``*_change`` fields: the changes since then), in READER_STATUSES' order."""
         changed = ct.c_uint32(0)
-        _check(self.lib.dds_take_status(self.handle, ct.byref(changed), _READER_MASK),
+        _check(self.lib.dds_take_status(self.handle, ct.byref(changed), READER_MASK),
                "taking the reader's status changes")
         return [(kind, _status(getattr(self.lib, getter), self.handle, struct, kind))
                 for kind, (bit, struct, getter) in READER_STATUSES.items() if changed.value & bit]
@@ -402,6 +408,17 @@ class CVehicleReader:
             return bytes(ep.contents.participant_key)
         finally:
             self.lib.dds_builtintopic_free_endpoint(ep)
+
+
+@njit(cache=True)
+def owner_digest(key):
+    """A nonzero 64-bit digest (FNV-1a, low bit set) of ``key`` (uint8): a writer's
+    participant GUID, which the validator takes as its owner (one vehicle's writers in
+    every partition share it); an agent's compiled loop computes the same."""
+    h = np.uint64(0xCBF29CE484222325)
+    for b in key:
+        h = (h ^ np.uint64(b)) * np.uint64(0x100000001B3)
+    return h | np.uint64(1)
 
 
 class Take(NamedTuple):

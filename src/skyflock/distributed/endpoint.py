@@ -15,7 +15,6 @@ partitions that follow the vehicle: :meth:`VehicleEndpoint.write_to` and
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 import time
 from dataclasses import dataclass
 
@@ -28,7 +27,7 @@ from cyclonedds.topic import Topic
 
 from ..comms.compat import info_of
 from ..comms.config import WRITER_CACHE, cyclone_xml, loss_internal
-from ..comms.cvehicle import CVehicleReader, CVehicleTopic, CVehicleWriter, Take
+from ..comms.cvehicle import CVehicleReader, CVehicleTopic, CVehicleWriter, Take, owner_digest
 from ..comms.cvehicle import close as cvehicle_close
 from ..comms.dds import close, open_domain
 from ..comms.messages import (
@@ -191,8 +190,8 @@ class VehicleEndpoint:
             return handle
         if handle not in self._owners:
             key = self.reader.participant_of(handle) if self.reader else None
-            self._owners[handle] = int.from_bytes(hashlib.blake2b(
-                key or handle.to_bytes(8, "big"), digest_size=8).digest(), "big") | 1
+            self._owners[handle] = int(owner_digest(np.frombuffer(
+                key or handle.to_bytes(8, "big"), np.uint8)))
         return self._owners[handle]
 
     def drain_events(self) -> list[LinkEvent]:

@@ -99,6 +99,7 @@ def _warm(s: Scenario) -> None:
     )
     from ..sim.plugins import loops_for
     from ..sim.setup import build_trajectory, initial_state
+    from . import flight
 
     full = initial_state(s, build_trajectory(s.leader, s.trajectory_params))
     st = full[1:2].copy()
@@ -130,6 +131,7 @@ def _warm(s: Scenario) -> None:
     table.record(rows["vehicle_id"], rows["seq"], rows["stamp"], 0.0, np.ones(1, bool))
     table.record_and_keep(np.ones(1, bool), rows, 0.0, 0.0, np.zeros((s.vehicles, 9)),
                           np.zeros(s.vehicles))
+    flight.warm(s)  # the whole tick in one compiled loop
 
 
 @dataclass(frozen=True)

@@ -64,6 +64,11 @@ class Neighbourhood:
             ep.write_to(partition(new), self.vid)
             self._reader_behind = True
 
+    def busy(self) -> bool:
+        """A move is under way: the old reader is still read, or repeats still dropped."""
+        return (self._reader_behind or self._old is not None
+                or time.monotonic() <= self._old_until + GRACE)
+
     def take(self, ep: VehicleEndpoint) -> Take:
         """This tick's samples (``VehicleEndpoint.take``); the reader follows the home.
 

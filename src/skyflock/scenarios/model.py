@@ -98,6 +98,9 @@ class DdsParams:
     # agents: all (every follower reads every vehicle) | cells (the leader and the vehicles
     # in the grid cells around its own: DDS partitions, comms/cells.py)
     neighbourhood: str = "all"
+    # agents: compiled (the whole tick in one compiled loop where the scenario allows it,
+    # distributed/flight.py) | python (tick by tick in Python)
+    agent_loop: str = "compiled"
 
 
 @dataclass(frozen=True)

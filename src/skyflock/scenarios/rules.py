@@ -455,6 +455,7 @@ RULES: dict[str, Any] = {
     "dds.pki_dir": Text(4096),
     "dds.tick_phase": Choice(("staggered", "aligned")),
     "dds.neighbourhood": Choice(("all", "cells")),
+    "dds.agent_loop": Choice(("compiled", "python")),
     # [qos]: the "custom" profile
     "qos.durability": Choice(("volatile", "transient_local")),
     "qos.reliability": Choice(("best_effort", "reliable")),

@@ -33,7 +33,8 @@ LEADER_KEYS = {  # what each built-in leader path reads (yaw_deg: every vehicle,
     "waypoints": {"waypoints"},
     "goal": {"start", "ramp"},
 }
-DISTRIBUTED_ONLY = ("failover.", "dds.tick_phase", "dds.neighbourhood")  # agents' features
+# agents' features
+DISTRIBUTED_ONLY = ("failover.", "dds.tick_phase", "dds.neighbourhood", "dds.agent_loop")
 IDEAL_RUN = "transport = 'ideal' in 'skyflock run' (no DDS in the loop)"
 
 
