@@ -22,10 +22,11 @@ import math
 import os
 import signal
 import sys
+import threading
 import time
 from collections import Counter
-from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from cyclonedds.core import DDSException
@@ -35,7 +36,13 @@ from ..comms.batch_kernels import CHECKS
 from ..comms.channel import DelayChannel
 from ..comms.config import load_xml
 from ..comms.contracts import SwarmView
-from ..comms.cvehicle import INSTANCE_STATES, READER_MASK, SAMPLE_INFO_DTYPE, VEHICLE_C_DTYPE
+from ..comms.cvehicle import (
+    INSTANCE_STATES,
+    READER_MASK,
+    SAMPLE_INFO_DTYPE,
+    VEHICLE_C_DTYPE,
+    CVehicleReader,
+)
 from ..comms.links import LinkTable
 from ..comms.messages import FormationConfig
 from ..comms.qos import PROFILES
@@ -68,7 +75,7 @@ from .recorder import Recorder, TickProfile
 
 CHECKPOINT = 5.0  # [s] wall time between record flushes
 CONFIG_WAIT = 10.0  # [s] a follower waits this long for the leader's FormationConfig
-HANDBACK = 0.1  # [s] the compiled loop hands back this often (a signal mid-tick is seen then)
+HANDBACK = 0.25  # [s] the compiled loop hands back this often (a signal mid-tick is seen then)
 LATE_NOTABLE = 0.01  # an agent says so at the end when this fraction of its ticks was late
 
 
@@ -129,6 +136,10 @@ class Agent:
         self.config: FormationConfig | None = None
         self.seq = 0
         self.out_row = _state_row(vid)  # what _publish writes
+        self.kept: tuple[np.ndarray, np.ndarray] | None = None  # the compiled loop's take scratch
+        self.mover: threading.Thread | None = None  # a move to another cell under way
+        self.retiring: CVehicleReader | None = None  # a reader a move replaced within GRACE
+        self.left: Any = None  # the writer of the cell a move left
         self.sent = 0
         self.late_ticks = 0
         self.behind_ticks = 0  # begun more than failsafe.timeout after they were due
@@ -238,14 +249,12 @@ class Agent:
     # long: the tick as one timeline (publish, receive, command, physics, record, sleep to the
     # next tick): each part is a method; the loop keeps their order in sight
     def _python_ticks(self, origin: float, tick: float, sub: int, k0: int, n_ticks: int,
-                      rec_every: int, until: Callable[[], bool] | None = None) -> tuple[str, int]:
-        """The flight tick by tick in Python (the features :mod:`.flight` has not), from tick
-        ``k0`` (with ``until``: while it holds); returns the status and the next tick."""
+                      rec_every: int) -> tuple[str, int]:
+        """The flight tick by tick in Python (the features :mod:`.flight` has not), ticks
+        ``k0`` to ``n_ticks``; returns the status and the next tick."""
         s, status = self.s, "completed"
         clock = time.perf_counter
         for k in range(k0, n_ticks):
-            if k > k0 and until is not None and not until():
-                return status, k
             if self.stop:
                 status = _stopped(k * tick)
                 break
@@ -305,28 +314,76 @@ class Agent:
         while True:
             handback = min(self.last_flush + CHECKPOINT, time.monotonic() + HANDBACK)
             what, k = fly(k, *args, handback)
+            back = time.perf_counter()
             self._tallied(counters, seen)
             if what == flight.EVENTS:
                 self._drain_events()
             if self.stop:
                 status = _stopped(k * tick)
-                break
-            if what == flight.DIVERGED:
+            elif what == flight.DIVERGED:
                 status = f"diverged at t={k * tick:.2f} s"
             elif what == flight.CRASHED:
                 status = self._collision(k * tick)
             elif what in (flight.WRITE_FAILED, flight.TAKE_FAILED):
                 raise DDSException(int(counters[0][flight.RET]), "dds_write or dds_take")
-            elif what == flight.MOVE:  # a move's ticks, until the old reader is gone
-                assert self.cells is not None
-                origin, _, sub, _, n_ticks, rec_every = plan
-                status, k = self._python_ticks(origin, tick, sub, k, n_ticks, rec_every,
-                                               self.cells.busy)
-                args = self._moved(args, counters)
+            elif what == flight.MOVE and not self._start_move(args[1]):  # nowhere to go
+                origin, _, sub, _, _, rec_every = plan
+                status, k = self._python_ticks(origin, tick, sub, k, k + 1, rec_every)
+            elif what in (flight.MOVED, flight.RETIRE, flight.FRESH):
+                args = self._after_move(what, args, counters)
             if what in (flight.ENDED, flight.DIVERGED, flight.CRASHED) or status != "completed":
                 break
+            self.profile.total[6] += time.perf_counter() - back
             self._checkpoint()
+        if self.mover is not None:  # a move under way ends before the endpoint closes
+            self.mover.join()
         return status
+
+    def _start_move(self, io: flight.Io) -> bool:
+        """The writer and the reader go to the cells the vehicle is in now, made by a thread
+        while the loop flies on (creating DDS entities takes milliseconds, tens of them when
+        the swarm's processes are busy); False if it cannot tell where that is (its
+        position is not finite)."""
+        cells = self.cells
+        assert cells is not None
+        position = self.inner.seen(self.state)[0, POS].copy()
+        new = cells.home_at(position)
+        if new == cells.home:
+            return False
+        io.home[:] = new
+        io.moving[0] = flight.MOVING
+
+        def move() -> None:
+            assert cells is not None
+            # the loop writes with the writer it leaves and may take from the oldest reader
+            # until it has the new ones: those go once it has
+            self.left = cells.follow(self.ep, position, unregister=False)
+            self.retiring = cells.move_reader(self.ep)
+            io.moving[0] = flight.MOVE_DONE
+
+        self.mover = threading.Thread(target=move, name="cell move", daemon=True)
+        self.mover.start()
+        return True
+
+    def _after_move(self, what: int, args: tuple, counters: tuple) -> tuple:
+        """A move's thread is done, the last home's reader goes, or its repeats are over:
+        the loop's arguments then."""
+        cells = self.cells
+        assert cells is not None
+        if what == flight.RETIRE:
+            cells.retire(self.ep)
+        elif what == flight.FRESH:
+            cells.newest[:] = -1
+        args = self._moved(args, counters)
+        if what == flight.MOVED:
+            assert self.mover is not None
+            self.mover.join()
+            self.mover = None
+            self.left.unregister(self.vid)  # its readers stop waiting for this vehicle
+            if self.retiring is not None:  # moved again within GRACE: the oldest one goes
+                self.ep.retire(self.retiring)
+                self.retiring = None
+        return args
 
     def _checkpoint(self) -> None:
         if time.monotonic() - self.last_flush > CHECKPOINT:
@@ -339,13 +396,15 @@ class Agent:
               rec_every: int) -> flight.Plan:
         ep, s, cells = self.ep, self.s, self.cells
         reader = ep.reader
+        old, old_until, until = cells.windows() if cells is not None else (-1, 0.0, 0.0)
         return flight.Plan(
             float(origin), float(tick), int(n_ticks), int(k0), int(sub), int(rec_every),
             float(s.failsafe.timeout), float(self.ground), int(self.vid), int(ep.writer.handle),
             int(reader.handle) if reader is not None else -1, READER_MASK,
             float(self.start_at), bool(self.inner.params.sensors.on),
             "battery" in self.recorder.rec, cells is not None and cells.home is not None,
-            float(cells.size) if cells is not None else 1.0)
+            float(cells.size) if cells is not None else 1.0, old, float(old_until),
+            float(until) if until > time.monotonic() else 0.0)
 
     def _io(self) -> flight.Io:
         reader, cells = self.ep.reader, self.cells
@@ -353,9 +412,12 @@ class Agent:
         infos = reader.infos if reader is not None else np.zeros(1, SAMPLE_INFO_DTYPE)
         home = np.array(cells.home if cells is not None and cells.home is not None else (0,),
                         np.int64)
+        newest = cells.newest if cells is not None else np.zeros(self.s.vehicles, np.int64)
+        if self.kept is None or len(self.kept[0]) != len(rows):  # made once: readers' size
+            self.kept = np.zeros_like(rows), np.zeros(len(rows), np.uint64)
         return flight.Io(self.out_row, rows, infos, reader.buffers if reader is not None else 0,
-                         np.zeros_like(rows), np.zeros(len(rows), np.uint64),
-                         np.zeros(4, np.int64), home, *self.owners)
+                         *self.kept, np.zeros(4, np.int64), home, *self.owners, newest,
+                         np.zeros(1, np.int64))
 
     # long: the plan, the C buffers, the counters and the laws' arrays, from the agent's own
     def _flight(self, origin: float, tick: float, sub: int, k0: int, n_ticks: int,
@@ -381,7 +443,8 @@ class Agent:
         return fly, args, counters, seen
 
     def _moved(self, args: tuple, counters: tuple) -> tuple:
-        """The loop's arguments after Python flew a move: the new writer, reader and home."""
+        """The loop's arguments after a move or the end of its windows: the writer, the
+        readers and the home now."""
         self._load(counters)
         pl = args[0]
         return (self._plan(pl.origin, pl.tick, pl.sub, pl.first_ref, pl.n_ticks, pl.rec_every),
@@ -391,7 +454,7 @@ class Agent:
         """The agent's counts into the loop's (before it flies on from Python's ticks)."""
         tally, floats, _ = counters
         tally[:flight.RET] = (self.ticks, self.late_ticks, self.behind_ticks, self.sent,
-                              self.write_timeouts, self.seq, self.recorder.r, int(self.mode))
+                              self.write_timeouts, self.seq, self.recorder.r, int(self.mode), 0)
         floats[:] = (self.pe_max, self.sigma_max, self.sigma_rate_max, self.leader_age,
                      self.tick_wall)
         self.a_flown[:] = self.a_des
@@ -403,7 +466,10 @@ class Agent:
         (tally, floats, prof), (codes, notices) = counters, seen
         self.profile.ticks += int(tally[flight.TICKS]) - self.ticks
         (self.ticks, self.late_ticks, self.behind_ticks, self.sent, self.write_timeouts,
-         self.seq, self.recorder.r, mode) = tally[:flight.RET].tolist()
+         self.seq, self.recorder.r, mode, repeats) = tally[:flight.RET].tolist()
+        tally[flight.REPEATS] = 0
+        if self.cells is not None:
+            self.cells.repeats += repeats
         self.mode = Mode(mode)
         self.pe_max, self.sigma_max, self.sigma_rate_max, self.leader_age, self.tick_wall = (
             floats.tolist())

@@ -32,16 +32,19 @@ from ..sim.inner_loop import attitude_errors, inner_steps, l1_terms, set_acceler
 from ..sim.neighbours import repulsion_per_receiver
 from ..sim.outer_loop import follower_commands, leader_command
 from ..sim.tick_loop import crashed
+from .neighbourhood import fresh
 
 # what fly returns, with the next tick's index: Python's part, then the loop goes on
-ENDED, SIGNAL, EVENTS, HANDBACK, DIVERGED, CRASHED, WRITE_FAILED, TAKE_FAILED, MOVE = range(9)
+(ENDED, SIGNAL, EVENTS, HANDBACK, DIVERGED, CRASHED, WRITE_FAILED, TAKE_FAILED, MOVE, MOVED,
+ RETIRE, FRESH) = range(12)
+MOVING, MOVE_DONE = 1, 2  # Io.moving: a thread moves the writer and the reader; it is done
 OWNERS = 256  # writers whose owner the loop keeps (more: computed again at each sample)
 ENDPOINT_PARTICIPANT_KEY = 16  # offset of participant_key in dds_builtintopic_endpoint_t
 DDS_RETCODE_TIMEOUT = 10  # dds_write returns its negation when readers lag too long
 CLOCK_REALTIME, CLOCK_MONOTONIC, TIMER_ABSTIME = 0, 1, 1
 NOTICE_STATES = 65  # instance states (cvehicle.INSTANCE_STATES: 16, 32, 64) index their count
 # the tally's integer slots
-TICKS, LATE, BEHIND, SENT, TIMEOUTS, SEQ, ROW, MODE, RET = range(9)
+TICKS, LATE, BEHIND, SENT, TIMEOUTS, SEQ, ROW, MODE, REPEATS, RET = range(10)
 # its float slots
 PE_MAX, SIGMA_MAX, SIGMA_RATE_MAX, LEADER_AGE, TICK_WALL = range(5)
 
@@ -93,6 +96,9 @@ class Plan(NamedTuple):
     battery: bool  # the record has the battery's sample
     cells: bool  # a follower in neighbourhoods by cell (comms.cells)
     cell_size: float  # [m] their side
+    old_reader: int  # after a move, the last home's reader, read for GRACE (-1: none)
+    old_until: float  # [s] on the monotonic clock: when it goes
+    repeats_until: float  # [s] on the monotonic clock: until when repeats are dropped
 
 
 class Io(NamedTuple):
@@ -109,6 +115,8 @@ class Io(NamedTuple):
     owners: Any  # (OWNERS, 2) uint64: publication handle, its owner (cells)
     owner_count: Any  # (1,) int64: the rows of ``owners`` in use
     key: Any  # (16,) uint8: a participant's GUID
+    newest: Any  # (vehicles,) int64: the newest seq given of each since a move (cells)
+    moving: Any  # (1,) int64: 0, MOVING or MOVE_DONE (a thread of the agent writes it)
 
 
 # long: every group of arrays the loop takes, from the agent's objects
@@ -163,11 +171,12 @@ def warm(s: Any) -> None:
     g = FollowerGuard(prm, 1)
     cmd = (prm, user_formation_law(s)[1], (g.lost, g.hold_pos, g._modes, g._spent),
            np.zeros((1, 9)), np.zeros((1, 3)), inner.yaw)
-    pl = Plan(0.0, 0.01, 1, 0, 1, 1, 0.5, 0.0, 1, 0, -1, 0, 0.0, False, False, False, 1.0)
+    pl = Plan(0.0, 0.01, 1, 0, 1, 1, 0.5, 0.0, 1, 0, -1, 0, 0.0, False, False, False, 1.0, -1,
+              0.0, 0.0)
     rows = np.zeros(1, VEHICLE_C_DTYPE)
     io = Io(rows, rows.copy(), np.zeros(1, SAMPLE_INFO_DTYPE), 0, rows.copy(),
             np.zeros(1, np.uint64), np.zeros(4, np.int64), np.zeros(2, np.int64),
-            *owner_table())
+            *owner_table(), np.zeros(s.vehicles, np.int64), np.zeros(1, np.int64))
     counters, seen = new_counters(len(CHECKS))
     args = arguments(pl, io, SampleValidator(s.vehicles, own_id=1), LinkTable(s.vehicles, 0.02),
                      np.zeros((s.vehicles, 9)), np.zeros(s.vehicles), cmd, inner,
@@ -175,7 +184,7 @@ def warm(s: Any) -> None:
     entry(fly, 0, *args, 0.0)
 
 
-def owner_table() -> tuple:
+def owner_table() -> tuple[Any, Any, Any]:
     """``Io``'s owners, owner_count and key: the writers' owners the loop has computed."""
     return np.zeros((OWNERS, 2), np.uint64), np.zeros(1, np.int64), np.zeros(16, np.uint8)
 
@@ -261,19 +270,48 @@ def _owner(pl, io, handle):
     return owner
 
 
+@njit(cache=True)
+def _receive(pl, io, clock, v, links, known, known_stamp, seen, tally):
+    """Everything unread (after a move, the last home's reader's first), checked and kept;
+    False when dds_take failed. ``clock``: (now, the monotonic clock)."""
+    if pl.old_reader >= 0 and not _take(pl, io, pl.old_reader, clock, v, links, known,
+                                        known_stamp, seen, tally):
+        return False
+    return _take(pl, io, pl.reader, clock, v, links, known, known_stamp, seen, tally)
+
+
+@njit(cache=True)
+def _fresh(io, m, tally):
+    """The kept rows of a take without the repeats of a move (``neighbourhood.fresh``)."""
+    keep = fresh(io.kept.vehicle_id[:m].astype(np.int64), io.kept.seq[:m].astype(np.int64),
+                 io.newest)
+    j = 0
+    for i in range(m):
+        if keep[i]:
+            io.kept[j], io.writers[j] = io.kept[i], io.writers[i]
+            j += 1
+    tally[REPEATS] += m - j
+    return j
+
+
 # long: the validator's and the link table's arrays, as receive_rows takes them one by one
 @njit(cache=True)
-def _receive(pl, io, now, v, links, known, known_stamp, rejected, notices):
-    """Everything unread, checked and kept; False when dds_take failed."""
+def _take(pl, io, reader, clock, v, links, known, known_stamp, seen, tally):
+    """Everything ``reader`` holds, checked and kept; False when dds_take failed."""
     cap = io.rows.shape[0]
+    now, mono = clock
+    rejected, notices = seen
     while True:
-        n = dds_take(pl.reader, io.bufs, io.infos.ctypes.data, cap, cap)
+        n = dds_take(reader, io.bufs, io.infos.ctypes.data, cap, cap)
         if n < 0:
+            tally[RET] = n
             return False
         m = _valid(io, n, notices)
         if pl.cells:  # a vehicle's writers (one per cell) are one owner
             for i in range(m):
                 io.writers[i] = _owner(pl, io, io.writers[i])
+        if mono <= pl.repeats_until:
+            m = _fresh(io, m, tally)
         codes = receive_rows(io.kept[:m], io.writers[:m], now, v[0], v[1], v[2], v[3], v[4],
                              v[5], v[6], v[7], v[8], v[9], v[10], v[11], pl.keep_from,
                              links[0], links[1], links[2], links[3], links[4], links[5],
@@ -356,6 +394,24 @@ def _command(pl, cmd, known, view, k, a_des, tally):
         tally[MODE] = _follower_command(pl, p, user, known, view, guard, a_des)
 
 
+@njit(cache=True)
+def _cells(pl, io, ib, mono):
+    """What a follower's move to another cell needs of Python after a tick (HANDBACK:
+    nothing): to start it, to take the new endpoints, to delete the last home's reader, to
+    forget the move's newest samples."""
+    if io.moving[0] == MOVE_DONE:
+        return MOVED
+    if io.moving[0] == MOVING:
+        return HANDBACK
+    if not at_home((ib.est if pl.sensors else ib.state)[0, 0:3], io.home, pl.cell_size):
+        return MOVE
+    if pl.old_reader >= 0 and mono > pl.old_until:
+        return RETIRE
+    if 0.0 < pl.repeats_until < mono:
+        return FRESH
+    return HANDBACK
+
+
 # long: the tick's parts in order, each a call, as Agent.run's loop has them
 @njit(cache=True, nogil=True)
 def fly(k, pl, io, recv, cmd, ip, ib, rate_user, rec, counters, handback_at):
@@ -369,9 +425,6 @@ def fly(k, pl, io, recv, cmd, ip, ib, rate_user, rec, counters, handback_at):
         due = pl.origin + k * pl.tick
         if _now(scratch, CLOCK_REALTIME) < due and not _sleep_until(scratch, due):
             return SIGNAL, k
-        seen = ib.est if pl.sensors else ib.state
-        if pl.cells and not at_home(seen[0, 0:3], io.home, pl.cell_size):
-            return MOVE, k  # Python moves the writer and the reader, and flies the move
         now = _now(scratch, CLOCK_REALTIME)
         c0 = _now(scratch, CLOCK_MONOTONIC)
         tally[TICKS] += 1
@@ -379,14 +432,16 @@ def fly(k, pl, io, recv, cmd, ip, ib, rate_user, rec, counters, handback_at):
             tally[LATE] += 1
             tally[BEHIND] += now > due + pl.timeout
         floats[TICK_WALL] = now
-        if not _publish(pl, io, seen, a_des, due, pl.reader < 0, tally):
+        if not _publish(pl, io, ib.est if pl.sensors else ib.state, a_des, due,
+                        pl.reader < 0, tally):
             return WRITE_FAILED, k
         c1 = _now(scratch, CLOCK_MONOTONIC)
         if pl.reader >= 0:
             scratch[2] = 0
             if dds_read_status(pl.reader, scratch[2:].ctypes.data, pl.status_mask) == 0:
                 events = events or scratch[2] != 0
-            if not _receive(pl, io, now, v, links, known, known_stamp, rejected, notices):
+            if not _receive(pl, io, (now, c1), v, links, known, known_stamp,
+                            (rejected, notices), tally):
                 return TAKE_FAILED, k
         view = _view(pl, known, known_stamp, due)
         if pl.reader >= 0:
@@ -413,6 +468,11 @@ def fly(k, pl, io, recv, cmd, ip, ib, rate_user, rec, counters, handback_at):
         for i, c in enumerate((c1 - c0, c2 - c1, c3 - c2, c4 - c3, c5 - c4)):
             prof[i] += c
         k += 1
+        what = _cells(pl, io, ib, c5) if pl.cells else HANDBACK
+        if what != HANDBACK:
+            return what, k
+        if io.moving[0]:  # a move's thread holds the interpreter at times: no hand-back
+            continue
         if events:
             return EVENTS, k
         if c5 > handback_at:

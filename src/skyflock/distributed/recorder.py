@@ -30,14 +30,17 @@ from ..sim.inner_loop import InnerLoop, attitude_errors, l1_terms
 class TickProfile:
     """Wall time of each part of the control tick, summed over the run (cheap to keep)."""
 
-    PARTS = ("publish", "receive", "command", "physics", "record", "checkpoint")
+    # hand_back: with the compiled loop (distributed/flight.py), Python's work between its
+    # calls (the counts, the readers' statuses, a move to another cell), checkpoints apart
+    PARTS = ("publish", "receive", "command", "physics", "record", "checkpoint", "hand_back")
 
     def __init__(self) -> None:
         self.total = [0.0] * len(self.PARTS)
         self.ticks = 0
 
     def add(self, *clock: float) -> None:
-        for i in range(len(self.PARTS)):
+        """One tick: the clock at the start and at the end of each part, in order."""
+        for i in range(len(clock) - 1):
             self.total[i] += clock[i + 1] - clock[i]
         self.ticks += 1
 
