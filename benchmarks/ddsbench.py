@@ -3,8 +3,10 @@
 Round trip: this process writes a 144-byte VehicleState on the ping topic,
 ``benchmarks.peer pong`` (another interpreter) echoes it, this process waits on a
 WaitSet for the echo; the next ping follows at once (ddsperf's ping mode). The
-``c`` mode is the agents' own path, Cyclone's C API (``comms.cvehicle``:
-``dds_write`` of a C struct, ``dds_take`` into preallocated rows, on both sides);
+``compiled`` mode is the agents' own path: Cyclone's ``dds_write`` of a C struct and
+``dds_take`` into preallocated rows (``comms.cvehicle``'s topic and rows) called from
+compiled code by name, as the agents' loop calls them (``distributed.flight``), on both
+sides; ``c`` makes the same calls from Python through ``ctypes``;
 ``codec`` is the in-process DDS transport's (``comms.codec``: encode and write the
 sample through the binding, take it as a decoded batch); ``library`` is
 cyclonedds' ``write``/``take``.
@@ -48,9 +50,11 @@ from skyflock.comms.compat import publication_matched, subscription_matched
 from skyflock.comms.config import cyclone_xml, new_tag
 from skyflock.comms.messages import SwarmState, VehicleState
 from skyflock.comms.qos import PROFILES
+from skyflock.distributed import flight
+from skyflock.distributed.flight import CLOCK_MONOTONIC, clock_now, dds_take, dds_write
 
 from .common import Row, Skipped, check
-from .peer import DOMAIN, FLOOD, PING, PING_QOS, PONG, Endpoints, fields
+from .peer import DOMAIN, FLOOD, PING, PING_QOS, PONG, Endpoints, dds_waitset_wait, fields
 
 SIZE = 144  # bytes of a serialized VehicleState (header included)
 DDSPERF_LINE = re.compile(r"^\[\d+\] ([\d.]+) .*?size (\d+) mean ([\d.]+)us min ([\d.]+)us "
@@ -89,11 +93,7 @@ def _c_round_trip(tag: str, count: int) -> list[float]:
     reader = cv.CVehicleReader(cv.CVehicleTopic(part, PONG, PING_QOS), PING_QOS, 16)
     writer = cv.CVehicleWriter(cv.CVehicleTopic(part, PING, PING_QOS), PING_QOS)
     try:
-        end = time.monotonic() + 10
-        while not (reader.matched() and writer.matched()):
-            if time.monotonic() > end:
-                raise RuntimeError("benchmark peer did not match within 10 s")
-            time.sleep(0.01)
+        _c_matched(reader, writer)
         row = np.zeros(1, cv.VEHICLE_C_DTYPE)
         row[0] = (1, 0, 0.5, [1.0, 2.0, 5.0, 0.1, 0.2] + [0.0] * 10, 1, 1)
         addr, seq, rtt = row.ctypes.data, row["seq"], []
@@ -110,6 +110,57 @@ def _c_round_trip(tag: str, count: int) -> list[float]:
         part.__del__()
         domain.__del__()
     return rtt
+
+
+if flight.HAVE_NUMBA:
+    from numba import njit
+
+    @njit(cache=True, nogil=True)
+    def ping(writer, reader, waitset, io, count, warm, out):
+        """``count`` round trips after ``warm`` unmeasured ones, in compiled code as the
+        agents' loop calls Cyclone: write the row (``dds_write``), wait, take the echo
+        (``dds_take``); ``io`` = (the row, the reader's rows, infos, row pointers' address,
+        a timespec); each round trip [s] into ``out``."""
+        row, rows, infos, bufs, ts = io
+        cap = rows.shape[0]
+        for i in range(count + warm):
+            t = clock_now(ts, CLOCK_MONOTONIC)
+            dds_write(writer, row.ctypes.data)
+            while not (dds_waitset_wait(waitset, 0, 0, 1_000_000_000) > 0
+                       and dds_take(reader, bufs, infos.ctypes.data, cap, cap) > 0):
+                pass
+            if i >= warm:
+                out[i - warm] = clock_now(ts, CLOCK_MONOTONIC) - t
+            row[0].seq += 1
+
+
+def _compiled_round_trip(tag: str, count: int) -> list[float]:
+    """The ping as the agents' compiled loop calls Cyclone (``distributed.flight``)."""
+    domain = Domain(DOMAIN, cyclone_xml(tag))
+    part = DomainParticipant(DOMAIN)
+    reader = cv.CVehicleReader(cv.CVehicleTopic(part, PONG, PING_QOS), PING_QOS, 16)
+    writer = cv.CVehicleWriter(cv.CVehicleTopic(part, PING, PING_QOS), PING_QOS)
+    try:
+        _c_matched(reader, writer)
+        row = np.zeros(1, cv.VEHICLE_C_DTYPE)
+        row[0] = (1, 0, 0.5, [1.0, 2.0, 5.0, 0.1, 0.2] + [0.0] * 10, 1, 1)
+        out = np.zeros(count)
+        ping(writer.handle, reader.handle, reader.waitset,
+             (row, reader.rows, reader.infos, reader.buffers, np.zeros(2, np.int64)),
+             count, 500, out)
+    finally:
+        cv.close(reader, writer)
+        part.__del__()
+        domain.__del__()
+    return out.tolist()
+
+
+def _c_matched(reader: cv.CVehicleReader, writer: cv.CVehicleWriter) -> None:
+    end = time.monotonic() + 10
+    while not (reader.matched() and writer.matched()):
+        if time.monotonic() > end:
+            raise RuntimeError("benchmark peer did not match within 10 s")
+        time.sleep(0.01)
 
 
 def _binding_round_trip(tag: str, mode: str, count: int) -> list[float]:
@@ -138,11 +189,14 @@ def _binding_round_trip(tag: str, mode: str, count: int) -> list[float]:
 
 
 def python_round_trip(mode: str, count: int) -> dict:
-    """p50/p99 [us] of ``count`` round trips (after 500 unmeasured ones); mode c, codec, library."""
+    """p50/p99 [us] of ``count`` round trips (after 500 unmeasured ones); mode compiled, c,
+    codec, library."""
     tag = new_tag()
     peer = _peer(["pong", "--tag", tag, "--mode", mode, "--seconds", str(30 + count / 1000)])
     try:
-        rtt = _c_round_trip(tag, count) if mode == "c" else _binding_round_trip(tag, mode, count)
+        rtt = (_c_round_trip(tag, count) if mode == "c"
+               else _compiled_round_trip(tag, count) if mode == "compiled"
+               else _binding_round_trip(tag, mode, count))
     finally:
         peer.terminate()
         peer.wait(10)
@@ -257,14 +311,17 @@ def dds_rows(quick: bool) -> tuple[list[Row], list[Skipped], dict]:
                         perf["mean_from_rate"], "us", "ddsperf's printed mean latency",
                         perf["printed_mean"], note="2: it prints half the round trip, doubled "
                         "in the rows below"))
-    for mode in ("codec", "c", "library"):
+    paths = {"compiled": "C API from compiled code: the agents' path",
+             "c": "C API from Python, ctypes", "codec": "codec", "library": "library"}
+    for mode in ("compiled", "c", "codec", "library") if flight.HAVE_NUMBA else ("c", "codec",
+                                                                                  "library"):
         rt = python_round_trip(mode, count)
         raw[f"python_{mode}"] = rt
         for q in ("p50", "p99"):
             base = perf[q] if isinstance(perf, dict) else float("nan")
-            target = "ratio <= 1.5" if (q == "p50" and mode == "c") else ""
+            target = "ratio <= 1.5" if (q == "p50" and mode == "compiled") else ""
             met = (rt[q] / base <= 1.5) if target and isinstance(perf, dict) else None
-            path = "C API: the agents' path" if mode == "c" else mode
+            path = paths[mode]
             rows.append(Row(f"DDS round trip {q}, VehicleState {SIZE} B, 2 Python processes "
                             f"({path})", rt[q], "us",
                             f"ddsperf ping/pong round trip {q}, {SIZE} B", base, target, met))

@@ -3,9 +3,11 @@
 ``pong`` echoes every VehicleState from the ping topic onto the pong topic
 (``--mode codec``: taken as a decoded batch by skyflock.comms.codec, the agents'
 path, and its bytes written back; ``--mode c``: taken into rows and written back
-through Cyclone's C API, skyflock.comms.cvehicle; ``--mode library``: cyclonedds'
-``take``/``write``). ``sink`` counts the vehicle states that arrive (VehicleState
-samples, or the vehicles inside SwarmState samples) and prints one JSON line:
+through Cyclone's C API, skyflock.comms.cvehicle; ``--mode compiled``: the same calls
+from compiled code, as the agents' loop makes them, skyflock.distributed.flight;
+``--mode library``: cyclonedds' ``take``/``write``). ``sink`` counts the vehicle
+states that arrive (VehicleState samples, or the vehicles inside SwarmState samples)
+and prints one JSON line:
 how many, and the span between the first and the last arrival.
 Both join the benchmark's loopback-only domain by its discovery tag.
 """
@@ -16,6 +18,7 @@ import argparse
 import json
 import time
 
+import numpy as np
 from cyclonedds.core import (
     InstanceState,
     Policy,
@@ -36,6 +39,8 @@ from skyflock.comms.codec import take_vehicle_batch, take_vehicle_states, write_
 from skyflock.comms.config import cyclone_xml
 from skyflock.comms.messages import SwarmState, VehicleState
 from skyflock.comms.qos import PROFILES
+from skyflock.distributed import flight
+from skyflock.distributed.flight import CLOCK_MONOTONIC, clock_now, dds_take, dds_write
 
 DOMAIN = 0
 PING, PONG, FLOOD = "skyflock_bench_ping", "skyflock_bench_pong", "skyflock_bench_flood"
@@ -89,9 +94,47 @@ def pong_c(tag: str, seconds: float) -> None:
         domain.__del__()
 
 
+if flight.HAVE_NUMBA:
+    from numba import njit, types
+
+    dds_waitset_wait = types.ExternalFunction(
+        "dds_waitset_wait", types.int32(types.int32, types.int64, types.int64, types.int64))
+
+    @njit(cache=True, nogil=True)
+    def echo(reader, waitset, writer, io, seconds):
+        """The echo in compiled code: wait, take (flight's ``dds_take``), write each row back
+        (its ``dds_write``) until ``seconds`` pass; ``io`` = (rows, infos, the row pointers'
+        address, a timespec)."""
+        rows, infos, bufs, ts = io
+        cap = rows.shape[0]
+        end = clock_now(ts, CLOCK_MONOTONIC) + seconds
+        while clock_now(ts, CLOCK_MONOTONIC) < end:
+            if dds_waitset_wait(waitset, 0, 0, 500_000_000) <= 0:
+                continue
+            n = dds_take(reader, bufs, infos.ctypes.data, cap, cap)
+            for k in range(n):
+                if infos[k].valid_data:
+                    dds_write(writer, rows[k:].ctypes.data)
+
+
+def pong_compiled(tag: str, seconds: float) -> None:
+    """The echo as the agents' loop calls Cyclone: dds_take and dds_write from compiled code."""
+    domain = Domain(DOMAIN, cyclone_xml(tag))
+    part = DomainParticipant(DOMAIN)
+    reader = cv.CVehicleReader(cv.CVehicleTopic(part, PING, PING_QOS), PING_QOS, 16)
+    writer = cv.CVehicleWriter(cv.CVehicleTopic(part, PONG, PING_QOS), PING_QOS)
+    try:
+        echo(reader.handle, reader.waitset, writer.handle,
+             (reader.rows, reader.infos, reader.buffers, np.zeros(2, np.int64)), seconds)
+    finally:
+        cv.close(reader, writer)
+        part.__del__()
+        domain.__del__()
+
+
 def pong(tag: str, mode: str, seconds: float) -> None:
-    if mode == "c":
-        pong_c(tag, seconds)
+    if mode in ("c", "compiled"):
+        (pong_c if mode == "c" else pong_compiled)(tag, seconds)
         return
     ep = Endpoints(tag, PING, VehicleState, PING_QOS, write=PONG)
     end = time.monotonic() + seconds
@@ -139,7 +182,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(prog="python -m benchmarks.peer")
     ap.add_argument("role", choices=("pong", "sink"))
     ap.add_argument("--tag", required=True)
-    ap.add_argument("--mode", choices=("c", "codec", "library"), default="codec")
+    ap.add_argument("--mode", choices=("c", "compiled", "codec", "library"), default="codec")
     ap.add_argument("--kind", choices=("vehicle", "swarm"), default="vehicle")
     ap.add_argument("--seconds", type=float, default=10.0)
     a = ap.parse_args()

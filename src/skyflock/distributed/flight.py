@@ -197,7 +197,7 @@ def new_counters(checks: int) -> tuple[tuple, tuple]:
 
 
 @njit(cache=True)
-def _now(scratch, clock):
+def clock_now(scratch, clock):
     clock_gettime(clock, scratch.ctypes.data)
     return scratch[0] + scratch[1] * 1e-9
 
@@ -423,10 +423,10 @@ def fly(k, pl, io, recv, cmd, ip, ib, rate_user, rec, counters, handback_at):
     events = False
     while k < pl.n_ticks:
         due = pl.origin + k * pl.tick
-        if _now(scratch, CLOCK_REALTIME) < due and not _sleep_until(scratch, due):
+        if clock_now(scratch, CLOCK_REALTIME) < due and not _sleep_until(scratch, due):
             return SIGNAL, k
-        now = _now(scratch, CLOCK_REALTIME)
-        c0 = _now(scratch, CLOCK_MONOTONIC)
+        now = clock_now(scratch, CLOCK_REALTIME)
+        c0 = clock_now(scratch, CLOCK_MONOTONIC)
         tally[TICKS] += 1
         if now > due + pl.tick:
             tally[LATE] += 1
@@ -435,7 +435,7 @@ def fly(k, pl, io, recv, cmd, ip, ib, rate_user, rec, counters, handback_at):
         if not _publish(pl, io, ib.est if pl.sensors else ib.state, a_des, due,
                         pl.reader < 0, tally):
             return WRITE_FAILED, k
-        c1 = _now(scratch, CLOCK_MONOTONIC)
+        c1 = clock_now(scratch, CLOCK_MONOTONIC)
         if pl.reader >= 0:
             scratch[2] = 0
             if dds_read_status(pl.reader, scratch[2:].ctypes.data, pl.status_mask) == 0:
@@ -446,14 +446,14 @@ def fly(k, pl, io, recv, cmd, ip, ib, rate_user, rec, counters, handback_at):
         view = _view(pl, known, known_stamp, due)
         if pl.reader >= 0:
             floats[LEADER_AGE] = view[2][0]
-        c2 = _now(scratch, CLOCK_MONOTONIC)
+        c2 = clock_now(scratch, CLOCK_MONOTONIC)
         seen = (ib.est if pl.sensors else ib.state).copy()
         _command(pl, cmd, seen, view, k, a_des, tally)
         set_acceleration(ip, seen, a_des, cmd[5], ib.thrust, ib.euler_des)
-        c3 = _now(scratch, CLOCK_MONOTONIC)
+        c3 = clock_now(scratch, CLOCK_MONOTONIC)
         before = ib.state.copy()
         pe, smax, srate = inner_steps(ip, ib, rate_user, pl.sub, True)
-        c4 = _now(scratch, CLOCK_MONOTONIC)
+        c4 = clock_now(scratch, CLOCK_MONOTONIC)
         floats[PE_MAX] = max(floats[PE_MAX], pe)
         floats[SIGMA_MAX] = max(floats[SIGMA_MAX], smax)
         floats[SIGMA_RATE_MAX] = max(floats[SIGMA_RATE_MAX], srate)
@@ -464,7 +464,7 @@ def fly(k, pl, io, recv, cmd, ip, ib, rate_user, rec, counters, handback_at):
         modes = np.full(1, tally[MODE], np.int8)
         if ib.state[0, 2] < pl.ground and crashed(ib.state, modes, pl.ground):
             return CRASHED, k
-        c5 = _now(scratch, CLOCK_MONOTONIC)
+        c5 = clock_now(scratch, CLOCK_MONOTONIC)
         for i, c in enumerate((c1 - c0, c2 - c1, c3 - c2, c4 - c3, c5 - c4)):
             prof[i] += c
         k += 1
