@@ -39,6 +39,8 @@ def test_a_leader_flies_the_same_records_in_the_loop_and_tick_by_tick(tmp_path: 
         stats = json.loads((out / "vehicle-0.json").read_text())
         assert stats["status"] == "completed" and stats["ticks"] == stats["sent"] == 151
         assert stats["tick_profile"]["ticks"] == 151
+        assert stats["agent_loop"] == ("compiled" if loop == "compiled"
+                                       else 'python: dds.agent_loop = "python"')
     fast, slow = records["compiled"], records["python"]
     assert set(fast.files) == set(slow.files) and "battery" in fast.files
     for name in fast.files:

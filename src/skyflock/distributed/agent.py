@@ -140,6 +140,7 @@ class Agent:
         self.mover: threading.Thread | None = None  # a move to another cell under way
         self.retiring: CVehicleReader | None = None  # a reader a move replaced within GRACE
         self.left: Any = None  # the writer of the cell a move left
+        self.python_only: str | None = None  # why the flight is flown tick by tick (None: not)
         self.sent = 0
         self.late_ticks = 0
         self.behind_ticks = 0  # begun more than failsafe.timeout after they were due
@@ -671,6 +672,8 @@ class Agent:
             "takeovers": list(ll.takeovers) if ll else [],
             "handbacks": list(ll.handbacks) if ll else [],
             "ros2": self.ros2.statistics() if self.ros2 is not None else None,
+            "agent_loop": ("compiled" if self.python_only is None
+                           else f"python: {self.python_only}"),
             "cell_moves": self.cells.moves if self.cells else None,
             "cell_move_repeats": self.cells.repeats if self.cells else None,
         }
