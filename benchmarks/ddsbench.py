@@ -24,6 +24,7 @@ what is counted arrived), ``benchmarks.peer sink`` counts what arrives.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import re
@@ -32,6 +33,7 @@ import statistics
 import subprocess
 import sys
 import time
+from collections.abc import Iterator
 
 import numpy as np
 from cyclonedds.core import DDSException
@@ -86,8 +88,9 @@ def _matched(ep: Endpoints, timeout: float = 10.0) -> None:
     raise RuntimeError("benchmark peer did not match within 10 s")
 
 
-def _c_round_trip(tag: str, count: int) -> list[float]:
-    """The ping through Cyclone's C API (``comms.cvehicle``): write a row, wait, take the echo."""
+@contextlib.contextmanager
+def _c_ping_endpoints(tag: str) -> Iterator[tuple]:
+    """(reader of the echo, writer of the ping, the row pinged) on Cyclone's C API, matched."""
     domain = Domain(DOMAIN, cyclone_xml(tag))
     part = DomainParticipant(DOMAIN)
     reader = cv.CVehicleReader(cv.CVehicleTopic(part, PONG, PING_QOS), PING_QOS, 16)
@@ -96,6 +99,16 @@ def _c_round_trip(tag: str, count: int) -> list[float]:
         _c_matched(reader, writer)
         row = np.zeros(1, cv.VEHICLE_C_DTYPE)
         row[0] = (1, 0, 0.5, [1.0, 2.0, 5.0, 0.1, 0.2] + [0.0] * 10, 1, 1)
+        yield reader, writer, row
+    finally:
+        cv.close(reader, writer)
+        part.__del__()
+        domain.__del__()
+
+
+def _c_round_trip(tag: str, count: int) -> list[float]:
+    """The ping through Cyclone's C API (``comms.cvehicle``): write a row, wait, take the echo."""
+    with _c_ping_endpoints(tag) as (reader, writer, row):
         addr, seq, rtt = row.ctypes.data, row["seq"], []
         for i in range(count + 500):
             t = time.perf_counter()
@@ -105,10 +118,6 @@ def _c_round_trip(tag: str, count: int) -> list[float]:
             if i >= 500:
                 rtt.append(time.perf_counter() - t)
             seq += 1
-    finally:
-        cv.close(reader, writer)
-        part.__del__()
-        domain.__del__()
     return rtt
 
 
@@ -136,22 +145,11 @@ if flight.HAVE_NUMBA:
 
 def _compiled_round_trip(tag: str, count: int) -> list[float]:
     """The ping as the agents' compiled loop calls Cyclone (``distributed.flight``)."""
-    domain = Domain(DOMAIN, cyclone_xml(tag))
-    part = DomainParticipant(DOMAIN)
-    reader = cv.CVehicleReader(cv.CVehicleTopic(part, PONG, PING_QOS), PING_QOS, 16)
-    writer = cv.CVehicleWriter(cv.CVehicleTopic(part, PING, PING_QOS), PING_QOS)
-    try:
-        _c_matched(reader, writer)
-        row = np.zeros(1, cv.VEHICLE_C_DTYPE)
-        row[0] = (1, 0, 0.5, [1.0, 2.0, 5.0, 0.1, 0.2] + [0.0] * 10, 1, 1)
+    with _c_ping_endpoints(tag) as (reader, writer, row):
         out = np.zeros(count)
         ping(writer.handle, reader.handle, reader.waitset,
              (row, reader.rows, reader.infos, reader.buffers, np.zeros(2, np.int64)),
              count, 500, out)
-    finally:
-        cv.close(reader, writer)
-        part.__del__()
-        domain.__del__()
     return out.tolist()
 
 
