@@ -22,26 +22,20 @@ import math
 import os
 import signal
 import sys
-import threading
 import time
 from collections import Counter
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 from cyclonedds.core import DDSException
 
 from .. import signals
-from ..comms.batch_kernels import CHECKS
 from ..comms.channel import DelayChannel
 from ..comms.config import load_xml
 from ..comms.contracts import SwarmView
 from ..comms.cvehicle import (
     INSTANCE_STATES,
-    READER_MASK,
-    SAMPLE_INFO_DTYPE,
     VEHICLE_C_DTYPE,
-    CVehicleReader,
 )
 from ..comms.links import LinkTable
 from ..comms.messages import FormationConfig
@@ -49,7 +43,6 @@ from ..comms.qos import PROFILES
 from ..comms.validate import SampleValidator, ValidationLimits
 from ..control.modes import Mode
 from ..dynamics import POS
-from ..jit import compiling_once, entry
 from ..scenarios.model import Scenario
 from ..security import vehicle_security
 from ..sim.inner_loop import InnerLoop
@@ -70,12 +63,12 @@ from ..trajectories.paths import Rejoin
 from . import flight
 from .endpoint import VehicleEndpoint
 from .failover import LeaderLink, leader_topic
+from .flight_driver import LoopDriver, stopped
 from .neighbourhood import Neighbourhood
 from .recorder import Recorder, TickProfile
 
 CHECKPOINT = 5.0  # [s] wall time between record flushes
 CONFIG_WAIT = 10.0  # [s] a follower waits this long for the leader's FormationConfig
-HANDBACK = 0.25  # [s] the compiled loop hands back this often (a signal mid-tick is seen then)
 LATE_NOTABLE = 0.01  # an agent says so at the end when this fraction of its ticks was late
 
 
@@ -136,10 +129,6 @@ class Agent:
         self.config: FormationConfig | None = None
         self.seq = 0
         self.out_row = _state_row(vid)  # what _publish writes
-        self.kept: tuple[np.ndarray, np.ndarray] | None = None  # the compiled loop's take scratch
-        self.mover: threading.Thread | None = None  # a move to another cell under way
-        self.retiring: CVehicleReader | None = None  # a reader a move replaced within GRACE
-        self.left: Any = None  # the writer of the cell a move left
         self.python_only: str | None = None  # why the flight is flown tick by tick (None: not)
         self.sent = 0
         self.late_ticks = 0
@@ -228,15 +217,14 @@ class Agent:
         self.user_position = user_position_law(s)[1]
         plan = (origin, tick, sub, k0, n_ticks, rec_every)
         self.python_only = flight.python_only(s)
-        prepared = None if self.python_only else self._flight(*plan)
+        looped = None if self.python_only else LoopDriver(self, plan)
         self._ready(origin + k0 * tick, tick, n_ticks - k0)
         self._sleep_until(origin + k0 * tick)
         # checkpoints spread over the swarm too (each rewrites the records so far)
         self.last_flush = time.monotonic() - CHECKPOINT * self.vid / s.vehicles
         cpu0, main0 = time.process_time(), time.thread_time()
         missed0 = self.ep.deadline_missed()
-        status = (self._python_ticks(*plan)[0] if prepared is None
-                  else self._compiled_ticks(prepared, plan))
+        status = self.python_ticks(*plan)[0] if looped is None else looped.fly()
         self.main_cpu = time.thread_time() - main0
         # Cyclone's own count, at arrival, over the flight only
         self.dds_deadline_missed = self.ep.deadline_missed() - missed0
@@ -249,7 +237,7 @@ class Agent:
 
     # long: the tick as one timeline (publish, receive, command, physics, record, sleep to the
     # next tick): each part is a method; the loop keeps their order in sight
-    def _python_ticks(self, origin: float, tick: float, sub: int, k0: int, n_ticks: int,
+    def python_ticks(self, origin: float, tick: float, sub: int, k0: int, n_ticks: int,
                       rec_every: int) -> tuple[str, int]:
         """The flight tick by tick in Python (the features :mod:`.flight` has not), ticks
         ``k0`` to ``n_ticks``; returns the status and the next tick."""
@@ -257,7 +245,7 @@ class Agent:
         clock = time.perf_counter
         for k in range(k0, n_ticks):
             if self.stop:
-                status = _stopped(k * tick)
+                status = stopped(k * tick)
                 break
             due = origin + k * tick
             now = time.time()
@@ -294,197 +282,27 @@ class Agent:
                 break
             if self.state[0, 2] < self.ground and crashed(
                     self.state, np.array([int(self.mode)], np.int8), self.ground):
-                status = self._collision(t)
+                status = self.collision(t)
                 break
             c5 = clock()
-            if time.monotonic() - self.last_flush > CHECKPOINT:
-                self._flush(status="running", wait=False)
-                self.last_flush = time.monotonic()
+            self.checkpoint()
             c6 = clock()
             self.profile.add(c0, c1, c2, c3, c4, c5, c6)
             if k + 1 < n_ticks:  # after the last tick the flight is over: no wait
                 self._sleep_until(origin + (k + 1) * tick)
         return status, n_ticks
 
-    # long: what each hand-back of the compiled loop asks of Python, in one place
-    def _compiled_ticks(self, prepared: tuple, plan: tuple) -> str:
-        """The flight in :func:`.flight.fly` (``prepared`` by :meth:`_flight`), Python
-        between its hand-backs only (and for the ticks around a move to another cell)."""
-        fly, args, counters, seen = prepared
-        tick, k, status = plan[1], plan[3], "completed"
-        while True:
-            handback = min(self.last_flush + CHECKPOINT, time.monotonic() + HANDBACK)
-            what, k = fly(k, *args, handback)
-            back = time.perf_counter()
-            self._tallied(counters, seen)
-            if what == flight.EVENTS:
-                self._drain_events()
-            if self.stop:
-                status = _stopped(k * tick)
-            elif what == flight.DIVERGED:
-                status = f"diverged at t={k * tick:.2f} s"
-            elif what == flight.CRASHED:
-                status = self._collision(k * tick)
-            elif what in (flight.WRITE_FAILED, flight.TAKE_FAILED):
-                raise DDSException(int(counters[0][flight.RET]), "dds_write or dds_take")
-            elif what == flight.MOVE and not self._start_move(args[1]):  # nowhere to go
-                origin, _, sub, _, _, rec_every = plan
-                status, k = self._python_ticks(origin, tick, sub, k, k + 1, rec_every)
-            elif what in (flight.MOVED, flight.RETIRE, flight.FRESH):
-                args = self._after_move(what, args, counters)
-            if what in (flight.ENDED, flight.DIVERGED, flight.CRASHED) or status != "completed":
-                break
-            self.profile.total[6] += time.perf_counter() - back
-            self._checkpoint()
-        if self.mover is not None:  # a move under way ends before the endpoint closes
-            self.mover.join()
-        return status
+    def next_checkpoint(self) -> float:
+        """[s] on the monotonic clock: when the next checkpoint is due."""
+        return self.last_flush + CHECKPOINT
 
-    def _start_move(self, io: flight.Io) -> bool:
-        """The writer and the reader go to the cells the vehicle is in now, made by a thread
-        while the loop flies on (creating DDS entities takes milliseconds, tens of them when
-        the swarm's processes are busy); False if it cannot tell where that is (its
-        position is not finite)."""
-        cells = self.cells
-        assert cells is not None
-        position = self.inner.seen(self.state)[0, POS].copy()
-        new = cells.home_at(position)
-        if new == cells.home:
-            return False
-        io.home[:] = new
-        io.moving[0] = flight.MOVING
-
-        def move() -> None:
-            assert cells is not None
-            # the loop writes with the writer it leaves and may take from the oldest reader
-            # until it has the new ones: those go once it has
-            self.left = cells.follow(self.ep, position, unregister=False)
-            self.retiring = cells.move_reader(self.ep)
-            io.moving[0] = flight.MOVE_DONE
-
-        self.mover = threading.Thread(target=move, name="cell move", daemon=True)
-        self.mover.start()
-        return True
-
-    def _after_move(self, what: int, args: tuple, counters: tuple) -> tuple:
-        """A move's thread is done, the last home's reader goes, or its repeats are over:
-        the loop's arguments then."""
-        cells = self.cells
-        assert cells is not None
-        if what == flight.RETIRE:
-            cells.retire(self.ep)
-        elif what == flight.FRESH:
-            cells.newest[:] = -1
-        args = self._moved(args, counters)
-        if what == flight.MOVED:
-            assert self.mover is not None
-            self.mover.join()
-            self.mover = None
-            self.left.unregister(self.vid)  # its readers stop waiting for this vehicle
-            if self.retiring is not None:  # moved again within GRACE: the oldest one goes
-                self.ep.retire(self.retiring)
-                self.retiring = None
-        return args
-
-    def _checkpoint(self) -> None:
+    def checkpoint(self) -> None:
+        """The records so far written (by a thread) when CHECKPOINT has passed since the last."""
         if time.monotonic() - self.last_flush > CHECKPOINT:
-            c = time.perf_counter()
             self._flush(status="running", wait=False)
             self.last_flush = time.monotonic()
-            self.profile.total[5] += time.perf_counter() - c
 
-    def _plan(self, origin: float, tick: float, sub: int, k0: int, n_ticks: int,
-              rec_every: int) -> flight.Plan:
-        ep, s, cells = self.ep, self.s, self.cells
-        reader = ep.reader
-        old, old_until, until = cells.windows() if cells is not None else (-1, 0.0, 0.0)
-        return flight.Plan(
-            float(origin), float(tick), int(n_ticks), int(k0), int(sub), int(rec_every),
-            float(s.failsafe.timeout), float(self.ground), int(self.vid), int(ep.writer.handle),
-            int(reader.handle) if reader is not None else -1, READER_MASK,
-            float(self.start_at), bool(self.inner.params.sensors.on),
-            "battery" in self.recorder.rec, cells is not None and cells.home is not None,
-            float(cells.size) if cells is not None else 1.0, old, float(old_until),
-            float(until) if until > time.monotonic() else 0.0)
-
-    def _io(self) -> flight.Io:
-        reader, cells = self.ep.reader, self.cells
-        rows = reader.rows if reader is not None else np.zeros(1, VEHICLE_C_DTYPE)
-        infos = reader.infos if reader is not None else np.zeros(1, SAMPLE_INFO_DTYPE)
-        home = np.array(cells.home if cells is not None and cells.home is not None else (0,),
-                        np.int64)
-        newest = cells.newest if cells is not None else np.zeros(self.s.vehicles, np.int64)
-        if self.kept is None or len(self.kept[0]) != len(rows):  # made once: readers' size
-            self.kept = np.zeros_like(rows), np.zeros(len(rows), np.uint64)
-        return flight.Io(self.out_row, rows, infos, reader.buffers if reader is not None else 0,
-                         *self.kept, np.zeros(4, np.int64), home, *self.owners, newest,
-                         np.zeros(1, np.int64))
-
-    # long: the plan, the C buffers, the counters and the laws' arrays, from the agent's own
-    def _flight(self, origin: float, tick: float, sub: int, k0: int, n_ticks: int,
-                rec_every: int) -> tuple:
-        """:func:`.flight.fly` compiled for the flight, its arguments (after ``k``), the
-        counters and the tallies."""
-        refs = (np.array([np.concatenate(self.traj.sample(k * tick)) for k in range(k0, n_ticks)])
-                if self.is_leader else np.zeros((1, 9)))
-        self.owners = flight.owner_table()
-        counters, seen = flight.new_counters(len(CHECKS))
-        self.a_flown = self.a_des.copy()  # the loop's command, in place
-        self._load(counters)
-        g = self.guard
-        user = self.user_position if self.is_leader else self.user_formation
-        cmd = (self.prm, user, (g.lost, g.hold_pos, g._modes, g._spent), refs, self.a_flown,
-               self.inner.yaw)
-        pl = self._plan(origin, tick, sub, k0, n_ticks, rec_every)
-        args = flight.arguments(pl, self._io(), self.validator, self.links, self.known,
-                                self.known_stamp, cmd, self.inner, self.recorder.rec, counters,
-                                seen)
-        with compiling_once():  # one agent compiles, the others load it from the cache
-            fly = entry(flight.fly, k0, *args, 0.0)
-        return fly, args, counters, seen
-
-    def _moved(self, args: tuple, counters: tuple) -> tuple:
-        """The loop's arguments after a move or the end of its windows: the writer, the
-        readers and the home now."""
-        self._load(counters)
-        pl = args[0]
-        return (self._plan(pl.origin, pl.tick, pl.sub, pl.first_ref, pl.n_ticks, pl.rec_every),
-                self._io(), *args[2:])
-
-    def _load(self, counters: tuple) -> None:
-        """The agent's counts into the loop's (before it flies on from Python's ticks)."""
-        tally, floats, _ = counters
-        tally[:flight.RET] = (self.ticks, self.late_ticks, self.behind_ticks, self.sent,
-                              self.write_timeouts, self.seq, self.recorder.r, int(self.mode), 0)
-        floats[:] = (self.pe_max, self.sigma_max, self.sigma_rate_max, self.leader_age,
-                     self.tick_wall)
-        self.a_flown[:] = self.a_des
-        self.inner.buffers.state[:] = self.state
-
-    def _tallied(self, counters: tuple, seen: tuple) -> None:
-        """The loop's counts into the agent's (the codes, notices and wall times since the
-        last call)."""
-        (tally, floats, prof), (codes, notices) = counters, seen
-        self.profile.ticks += int(tally[flight.TICKS]) - self.ticks
-        (self.ticks, self.late_ticks, self.behind_ticks, self.sent, self.write_timeouts,
-         self.seq, self.recorder.r, mode, repeats) = tally[:flight.RET].tolist()
-        tally[flight.REPEATS] = 0
-        if self.cells is not None:
-            self.cells.repeats += repeats
-        self.mode = Mode(mode)
-        self.pe_max, self.sigma_max, self.sigma_rate_max, self.leader_age, self.tick_wall = (
-            floats.tolist())
-        self.state = self.inner.buffers.state.copy()
-        self.a_des = self.a_flown.copy()
-        for i, c in enumerate(prof.tolist()):
-            self.profile.total[i] += c
-        for c in np.flatnonzero(codes[1:]).tolist():
-            self.validator.rejected[CHECKS[c]] += int(codes[c + 1])
-        for st in np.flatnonzero(notices).tolist():
-            self.events["instance_" + INSTANCE_STATES.get(st, "alive")] += int(notices[st])
-        prof[:], codes[:], notices[:] = 0.0, 0, 0
-
-    def _collision(self, t: float) -> str:
+    def collision(self, t: float) -> str:
         return (f"ground collision: vehicle {self.vid} at z={self.state[0, 2]:.3f} m "
                 f"below the ground plane z={self.ground:g} m at t={t:.2f} s")
 
@@ -556,7 +374,7 @@ class Agent:
         self.seq += 1  # sequence numbers count samples DDS accepted: a gap is a loss
         self.sent += 1
 
-    def _drain_events(self) -> None:
+    def drain_events(self) -> None:
         """Count the readers' status changes (and warn at the first incompatible QoS)."""
         for ev in self.ep.drain_events():
             if ev.kind == "incompatible_qos" and not self.events[ev.kind]:
@@ -565,7 +383,7 @@ class Agent:
             self.events[ev.kind] += ev.changes
 
     def _receive(self, now: float, due: float) -> SwarmView | None:
-        self._drain_events()
+        self.drain_events()
         if self.ep.reader is None:
             return None
         cells = self.cells
@@ -679,12 +497,6 @@ class Agent:
         }
         links = {f"{i}->{self.vid}": copy.deepcopy(ls) for i, ls in ll.links.items()} if ll else {}
         self.recorder.write(stats, self.links, self.sources, links, wait)
-
-
-def _stopped(t: float) -> str:
-    """The status of a flight a signal (or the launcher) stopped at ``t``."""
-    stop = signals.requested()
-    return f"interrupted by {stop.name} at t={t:.2f} s" if stop else f"stopped at t={t:.2f} s"
 
 
 def _finite(x: float) -> float | None:

@@ -271,13 +271,13 @@ def _owner(pl, io, handle):
 
 
 @njit(cache=True)
-def _receive(pl, io, clock, v, links, known, known_stamp, seen, tally):
-    """Everything unread (after a move, the last home's reader's first), checked and kept;
-    False when dds_take failed. ``clock``: (now, the monotonic clock)."""
-    if pl.old_reader >= 0 and not _take(pl, io, pl.old_reader, clock, v, links, known,
-                                        known_stamp, seen, tally):
+def _receive(pl, io, clock, recv, tally):
+    """Everything unread (after a move, the last home's reader's first), checked and kept
+    into ``recv`` (:func:`fly`'s); False when dds_take failed. ``clock``: (now, the
+    monotonic clock)."""
+    if pl.old_reader >= 0 and not _take(pl, io, pl.old_reader, clock, recv, tally):
         return False
-    return _take(pl, io, pl.reader, clock, v, links, known, known_stamp, seen, tally)
+    return _take(pl, io, pl.reader, clock, recv, tally)
 
 
 @njit(cache=True)
@@ -296,11 +296,11 @@ def _fresh(io, m, tally):
 
 # long: the validator's and the link table's arrays, as receive_rows takes them one by one
 @njit(cache=True)
-def _take(pl, io, reader, clock, v, links, known, known_stamp, seen, tally):
+def _take(pl, io, reader, clock, recv, tally):
     """Everything ``reader`` holds, checked and kept; False when dds_take failed."""
     cap = io.rows.shape[0]
     now, mono = clock
-    rejected, notices = seen
+    v, links, known, known_stamp, rejected, notices = recv
     while True:
         n = dds_take(reader, io.bufs, io.infos.ctypes.data, cap, cap)
         if n < 0:
@@ -418,7 +418,7 @@ def fly(k, pl, io, recv, cmd, ip, ib, rate_user, rec, counters, handback_at):
     """Fly ticks ``k``.. of the plan ``pl`` until Python has work or the monotonic clock
     passes ``handback_at``; returns (what, the tick Python goes on from or that failed)."""
     scratch, a_des = io.scratch, cmd[4]
-    v, links, known, known_stamp, rejected, notices = recv
+    known, known_stamp = recv[2], recv[3]
     tally, floats, prof = counters
     events = False
     while k < pl.n_ticks:
@@ -440,8 +440,7 @@ def fly(k, pl, io, recv, cmd, ip, ib, rate_user, rec, counters, handback_at):
             scratch[2] = 0
             if dds_read_status(pl.reader, scratch[2:].ctypes.data, pl.status_mask) == 0:
                 events = events or scratch[2] != 0
-            if not _receive(pl, io, (now, c1), v, links, known, known_stamp,
-                            (rejected, notices), tally):
+            if not _receive(pl, io, (now, c1), recv, tally):
                 return TAKE_FAILED, k
         view = _view(pl, known, known_stamp, due)
         if pl.reader >= 0:
