@@ -65,11 +65,11 @@ class LinkTable:
              known_stamp: np.ndarray) -> None:
         """:meth:`record_and_keep` of samples given as columns (contiguous arrays)."""
         c = np.ascontiguousarray
+        vals = c(values, np.float64)
         args = (c(ok, np.bool_), c(vid, np.int64), c(seq, np.int64), c(stamp, np.float64),
-                c(values, np.float64), float(keep_from), float(now), *self.kernel_state(),
-                known, known_stamp)
+                vals, float(keep_from), float(now), *self.kernel_state(), known, known_stamp)
         # the types the caller's arrays can vary in: one compiled entry for each
-        key = (args[4].ndim, known.dtype.str, known.ndim, known.flags.c_contiguous,
+        key = (vals.ndim, known.dtype.str, known.ndim, known.flags.c_contiguous,
                known_stamp.dtype.str, known_stamp.ndim, known_stamp.flags.c_contiguous)
         kernel = self._kernels.get(key)
         if kernel is None:

@@ -122,7 +122,7 @@ def _reserve(rec: Records, need: int, most: int) -> Records:
         return rec
     row = sum(a.itemsize * int(np.prod(a.shape[1:])) for a in rec)
     rows = min(most, max(need, 2 * cap, RESERVE_BYTES // row))
-    grown = []
+    grown: list[Any] = []  # each column keeps its own dtype
     for old in rec:
         new = np.empty((rows, *old.shape[1:]), dtype=old.dtype)
         new[:cap] = old
