@@ -22,6 +22,7 @@ from skyflock.comms.config import cyclone_xml, new_tag
 from skyflock.comms.dds import close
 from skyflock.comms.messages import VEHICLE_STATE_TOPIC, VehicleState
 from skyflock.control.modes import Mode
+from skyflock.distributed.neighbourhood import GRACE
 from skyflock.metrics.summary import summarize
 from skyflock.scenarios import load
 from skyflock.sim.runner import run
@@ -193,9 +194,23 @@ def _homes(pos: np.ndarray, size: float) -> list[list[tuple[int, ...]]]:
     return out
 
 
+def _written(homes: list[tuple[int, ...]], grace: int) -> list[set[tuple[int, ...]]]:
+    """The cells a follower writes to at each record: its home, and for ``grace`` records
+    after a move the home it left."""
+    out, left, since = [], None, grace
+    for k, h in enumerate(homes):
+        if k and h != homes[k - 1]:
+            left, since = homes[k - 1], 0
+        out.append({h, left} if left is not None and since < grace else {h})
+        since += 1
+    return out
+
+
 def test_launch_with_neighbourhoods_by_cell(tmp_path: Path) -> None:
-    """dds.neighbourhood = "cells": a follower hears a follower only while that one's home
-    cell is next to its own (never otherwise), the leader always; the swarm converges."""
+    """dds.neighbourhood = "cells": a follower hears a follower only while that one writes
+    to a cell next to its own home (its home, and for GRACE after a move the home it left),
+    never otherwise, the leader always; the swarm converges; the samples heard through
+    both a vehicle's writers are given once (nothing rejected)."""
     out = tmp_path / "o"
     over = ["duration=12", "followers=8", "formation.radius=4", "initial.radius=6",
             "dds.neighbourhood='cells'"]
@@ -211,6 +226,8 @@ def test_launch_with_neighbourhoods_by_cell(tmp_path: Path) -> None:
     data = np.genfromtxt(out / "timeseries.csv", delimiter=",", names=True)
     pos = np.stack((data["x"], data["y"], data["z"]), axis=1).reshape(-1, 9, 3)
     homes = _homes(pos, cells.size_for(2.0))
+    grace = round(GRACE / float(np.diff(np.unique(data["t"]))[0]))
+    written = [_written(h, grace) for h in homes]
     ticks = pos.shape[0]
     near = never = 0
     for i in range(8):
@@ -219,8 +236,8 @@ def test_launch_with_neighbourhoods_by_cell(tmp_path: Path) -> None:
             if i == j:
                 continue
             heard = c["links"][f"{j + 1}->{i + 1}"]["received"]
-            inside = sum(cells.partition(hj) in cells.around(hi)
-                         for hi, hj in zip(homes[i], homes[j], strict=True))
+            inside = sum(any(cells.partition(h) in cells.around(hi) for h in hj)
+                         for hi, hj in zip(homes[i], written[j], strict=True))
             if inside == 0:
                 never += 1
                 assert heard == 0, (i, j, heard)

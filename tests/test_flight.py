@@ -100,3 +100,25 @@ def test_the_owner_digest_is_the_same_compiled_and_in_python() -> None:
             with np.errstate(over="ignore"):
                 plain = owner_digest.py_func(key)
             assert owner_digest(key) == plain and plain & np.uint64(1)
+
+
+def test_a_sample_heard_through_both_writers_of_a_move_is_given_once() -> None:
+    """After a move a vehicle writes each sample through its new and its last home's writer:
+    a reader matched with both gets the copy once (counted as a repeat), while a repeat
+    through the same writer stays for the validator to reject, and newer samples pass."""
+    from skyflock.comms.cvehicle import SAMPLE_INFO_DTYPE, VEHICLE_C_DTYPE
+
+    samples = [(2, 40, 7), (2, 40, 9), (3, 12, 9), (2, 41, 9), (2, 41, 7), (2, 41, 9),
+               (2, 42, 7)]  # (vehicle, seq, the writer's publication handle)
+    kept = np.zeros(len(samples), VEHICLE_C_DTYPE)
+    kept["vehicle_id"], kept["seq"], handles = zip(*samples, strict=True)
+    writers = np.array(handles, np.uint64)
+    io = flight.Io(kept[:1], kept[:1], np.zeros(1, SAMPLE_INFO_DTYPE), 0, kept, writers,
+                   np.zeros(4, np.int64), np.zeros(2, np.int64), *flight.owner_table(),
+                   np.zeros(4, np.int64), *flight.twin_table(4), np.zeros(1, np.int64))
+    tally = np.zeros(flight.RET + 1, np.int64)
+    m = flight._twins(io, len(samples), tally)
+    got = list(zip(kept["vehicle_id"][:m].tolist(), kept["seq"][:m].tolist(),
+                   writers[:m].tolist(), strict=True))
+    assert got == [(2, 40, 7), (3, 12, 9), (2, 41, 9), (2, 41, 9), (2, 42, 7)]
+    assert tally[flight.REPEATS] == 2

@@ -97,6 +97,7 @@ class Plan(NamedTuple):
     cells: bool  # a follower in neighbourhoods by cell (comms.cells)
     cell_size: float  # [m] their side
     old_reader: int  # after a move, the last home's reader, read for GRACE (-1: none)
+    old_writer: int  # after a move, the last home's writer, written to for GRACE (-1: none)
     old_until: float  # [s] on the monotonic clock: when it goes
     repeats_until: float  # [s] on the monotonic clock: until when repeats are dropped
 
@@ -116,6 +117,8 @@ class Io(NamedTuple):
     owner_count: Any  # (1,) int64: the rows of ``owners`` in use
     key: Any  # (16,) uint8: a participant's GUID
     newest: Any  # (vehicles,) int64: the newest seq given of each since a move (cells)
+    twin_seq: Any  # (vehicles,) int64: the seq of each one's last sample given (cells)
+    twin_writer: Any  # (vehicles,) uint64: the publication handle it came with
     moving: Any  # (1,) int64: 0, MOVING or MOVE_DONE (a thread of the agent writes it)
 
 
@@ -151,6 +154,11 @@ def python_only(s: Any) -> str | None:
     return next((why for why, yes in reasons.items() if yes), None)
 
 
+def twin_table(vehicles: int) -> tuple[Any, Any]:
+    """``Io``'s twin_seq and twin_writer: no sample given yet."""
+    return np.full(vehicles, -1, np.int64), np.zeros(vehicles, np.uint64)
+
+
 def warm(s: Any) -> None:
     """Compile (or load) :func:`fly` for the agents of ``s``: the argument types are those of
     an agent's own (made here from the same objects)."""
@@ -172,11 +180,12 @@ def warm(s: Any) -> None:
     cmd = (prm, user_formation_law(s)[1], (g.lost, g.hold_pos, g._modes, g._spent),
            np.zeros((1, 9)), np.zeros((1, 3)), inner.yaw)
     pl = Plan(0.0, 0.01, 1, 0, 1, 1, 0.5, 0.0, 1, 0, -1, 0, 0.0, False, False, False, 1.0, -1,
-              0.0, 0.0)
+              -1, 0.0, 0.0)
     rows = np.zeros(1, VEHICLE_C_DTYPE)
     io = Io(rows, rows.copy(), np.zeros(1, SAMPLE_INFO_DTYPE), 0, rows.copy(),
             np.zeros(1, np.uint64), np.zeros(4, np.int64), np.zeros(2, np.int64),
-            *owner_table(), np.zeros(s.vehicles, np.int64), np.zeros(1, np.int64))
+            *owner_table(), np.zeros(s.vehicles, np.int64), *twin_table(s.vehicles),
+            np.zeros(1, np.int64))
     counters, seen = new_counters(len(CHECKS))
     args = arguments(pl, io, SampleValidator(s.vehicles, own_id=1), LinkTable(s.vehicles, 0.02),
                      np.zeros((s.vehicles, 9)), np.zeros(s.vehicles), cmd, inner,
@@ -221,6 +230,8 @@ def _publish(pl, io, known, a_des, due, leading, tally):
     for a in range(3):
         r.values[6 + a] = a_des[0, a]
     ret = dds_write(pl.writer, io.row.ctypes.data)
+    if ret >= 0 and pl.old_writer >= 0:  # after a move: also where readers still look
+        ret = dds_write(pl.old_writer, io.row.ctypes.data)
     if ret == -DDS_RETCODE_TIMEOUT:  # readers lag past max_blocking_time: fly on
         tally[TIMEOUTS] += 1
         return True
@@ -281,6 +292,25 @@ def _receive(pl, io, clock, recv, tally):
 
 
 @njit(cache=True)
+def _twins(io, m, tally):
+    """The kept rows of a take without a sample already given through another writer: a
+    vehicle that moved writes each sample through its last home's writer too, for GRACE
+    (readers that have not yet discovered its new writer go on hearing it). A repeat
+    through the same writer stays (the validator counts it as a sequence going back)."""
+    j = 0
+    for i in range(m):
+        vid, seq, w = io.kept[i].vehicle_id, np.int64(io.kept[i].seq), io.writers[i]
+        if 0 <= vid < io.twin_seq.shape[0]:
+            if seq == io.twin_seq[vid] and w != io.twin_writer[vid]:
+                continue
+            io.twin_seq[vid], io.twin_writer[vid] = seq, w
+        io.kept[j], io.writers[j] = io.kept[i], io.writers[i]
+        j += 1
+    tally[REPEATS] += m - j
+    return j
+
+
+@njit(cache=True)
 def _fresh(io, m, tally):
     """The kept rows of a take without the repeats of a move (``neighbourhood.fresh``)."""
     keep = fresh(io.kept.vehicle_id[:m].astype(np.int64), io.kept.seq[:m].astype(np.int64),
@@ -308,6 +338,7 @@ def _take(pl, io, reader, clock, recv, tally):
             return False
         m = _valid(io, n, notices)
         if pl.cells:  # a vehicle's writers (one per cell) are one owner
+            m = _twins(io, m, tally)
             for i in range(m):
                 io.writers[i] = _owner(pl, io, io.writers[i])
         if mono <= pl.repeats_until:

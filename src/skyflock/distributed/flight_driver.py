@@ -57,6 +57,8 @@ class LoopDriver:
         self.mover: threading.Thread | None = None  # a move to another cell under way
         self.retiring: CVehicleReader | None = None  # a reader a move replaced within GRACE
         self.left: Any = None  # the writer of the cell a move left
+        self.leaving: Any = None  # that writer, still written to until GRACE is over
+        self.twins = flight.twin_table(a.s.vehicles)
         self.counters, self.seen = flight.new_counters(len(CHECKS))
         self.a_flown = a.a_des.copy()  # the loop's command, in place
         self._load()
@@ -133,23 +135,36 @@ class LoopDriver:
         return True
 
     def _after_move(self, what: int) -> None:
-        """A move's thread is done, the last home's reader goes, or its repeats are over."""
+        """A move's thread is done, the last home's reader and writer go, or its repeats are
+        over."""
         a = self.agent
         cells = a.cells
         assert cells is not None
         if what == flight.RETIRE:
             cells.retire(a.ep)
+            self._leave()
         elif what == flight.FRESH:
             cells.newest[:] = -1
-        self._refresh()
-        if what == flight.MOVED:
+        elif what == flight.MOVED:
             assert self.mover is not None
             self.mover.join()
             self.mover = None
-            self.left.unregister(a.vid)  # its readers stop waiting for this vehicle
-            if self.retiring is not None:  # moved again within GRACE: the oldest one goes
-                a.ep.retire(self.retiring)
-                self.retiring = None
+            self._leave()  # moved again within GRACE: the oldest writer goes
+            self.leaving = self.left if self.left is not a.ep.writer else None  # back: kept
+            self.left = None
+        self._refresh()
+        if what == flight.MOVED and self.retiring is not None:
+            a.ep.retire(self.retiring)  # moved again within GRACE: the oldest reader goes
+            self.retiring = None
+
+    def _leave(self) -> None:
+        """The last home's writer is written to no more: the vehicle's instance is
+        unregistered from it (its readers stop waiting for this vehicle there), unless the
+        vehicle is back in that cell."""
+        a = self.agent
+        if self.leaving is not None and self.leaving is not a.ep.writer:
+            self.leaving.unregister(a.vid)
+        self.leaving = None
 
     def _plan(self) -> flight.Plan:
         a = self.agent
@@ -163,7 +178,8 @@ class LoopDriver:
             int(reader.handle) if reader is not None else -1, READER_MASK,
             float(a.start_at), bool(a.inner.params.sensors.on),
             "battery" in a.recorder.rec, cells is not None and cells.home is not None,
-            float(cells.size) if cells is not None else 1.0, old, float(old_until),
+            float(cells.size) if cells is not None else 1.0, old,
+            int(self.leaving.handle) if self.leaving is not None else -1, float(old_until),
             float(until) if until > time.monotonic() else 0.0)
 
     def _io(self) -> flight.Io:
@@ -178,7 +194,7 @@ class LoopDriver:
             self.kept = np.zeros_like(rows), np.zeros(len(rows), np.uint64)
         return flight.Io(a.out_row, rows, infos, reader.buffers if reader is not None else 0,
                          *self.kept, np.zeros(4, np.int64), home, *self.owners, newest,
-                         np.zeros(1, np.int64))
+                         *self.twins, np.zeros(1, np.int64))
 
     def _refresh(self) -> None:
         """The loop's arguments after Python's work: the writer, the readers and the home
