@@ -245,3 +245,28 @@ def test_launch_with_neighbourhoods_by_cell(tmp_path: Path) -> None:
                 near += 1
                 assert inside - 10 <= heard <= inside + 10, (i, j, heard, inside)
     assert near and never  # both kinds of pair flew
+
+
+def test_the_leader_flies_with_its_nice_value(tmp_path: Path) -> None:
+    """dds.leader_nice: every thread of the leader's process (Cyclone's included) has it, a
+    follower's process keeps the launcher's; where this process may not lower a nice value,
+    the launch says so in one line before any agent starts. Out of range: one line too."""
+    from skyflock.distributed import priority
+    from skyflock.scenarios import ScenarioError
+
+    with pytest.raises(ScenarioError, match=r"^dds\.leader_nice: .*-20.*19"):
+        load("paper-fig6", ["dds.leader_nice=-30"])
+    out = tmp_path / "o"
+    p = subprocess.run([*CMD, "launch", "paper-fig6", "--out", str(out), "--no-plots",
+                        *[a for o in ["duration=2", "followers=1", "dds.leader_nice=-5"]
+                          for a in ("--set", o)]],
+                       capture_output=True, text=True, timeout=240)
+    own = os.getpriority(os.PRIO_PROCESS, 0)
+    if own > -5 and not priority._may_lower(-5):
+        assert p.returncode != 0 and not out.exists(), p.stdout + p.stderr
+        assert p.stderr.strip().count("\n") == 0 and "dds.leader_nice" in p.stderr
+        return
+    assert p.returncode == 0, p.stdout + p.stderr
+    leader = json.loads((out / "agents" / "vehicle-0.json").read_text())
+    follower = json.loads((out / "agents" / "vehicle-1.json").read_text())
+    assert leader["thread_nice"] == [-5] and follower["thread_nice"] == [own]

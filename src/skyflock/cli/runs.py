@@ -105,6 +105,7 @@ def launch_command(args: argparse.Namespace) -> int:
     from .. import signals
     from ..comms.config import check_interface
     from ..comms.dds_errors import TransportError
+    from ..distributed import priority
     from ..distributed.agent import LATE_NOTABLE
     from ..distributed.launch import launch
     from ..outputs import OutputError, write_outputs
@@ -117,13 +118,14 @@ def launch_command(args: argparse.Namespace) -> int:
         scenario = load(args.scenario, args.overrides, mode="distributed")
         if not scenario.dds.config_file:
             check_interface(args.interface)
-        # every agent can fly secured, before any starts
+        # every agent can fly secured, and the leader with its nice value, before any starts
         check_swarm(scenario.dds, scenario.vehicles)
+        priority.check(scenario)
         out = args.out or Path("out") / f"{scenario.name}-launch"
         animate_ready(args, scenario)
         _ready(scenario, out)
     except (ScenarioError, SecurityError, OutputError, SetupError, TransportError,
-            AnimationError) as exc:
+            AnimationError, ValueError) as exc:
         return fail(str(exc))
     res = launch(scenario, args.scenario, args.overrides, out, args.interface)
     metrics = write_outputs(res, out, plots=not args.no_plots, overrides=args.overrides)

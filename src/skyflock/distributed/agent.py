@@ -60,7 +60,7 @@ from ..sim.ros2_link import open_bridge, shares_run_domain, steer
 from ..sim.setup import build_trajectory, initial_state
 from ..sim.tick_loop import crashed
 from ..trajectories.paths import Rejoin
-from . import flight
+from . import flight, priority
 from .endpoint import VehicleEndpoint
 from .failover import LeaderLink, leader_topic
 from .flight_driver import LoopDriver, stopped
@@ -93,6 +93,7 @@ class Agent:
         self.state = initial_state(s, self.traj)[vid:vid + 1].copy()
         self.cells = (Neighbourhood(s, vid, self.state[0, POS])
                       if s.dds.neighbourhood == "cells" else None)
+        priority.apply(s, vid)  # before Cyclone's threads start: they inherit it
         self.ep = VehicleEndpoint(s.dds.domain_id, tag, profile, interface=interface,
                                   xml=load_xml(s.dds.config_file), xmit_loss=s.dds.xmit_loss,
                                   reader=not self.is_leader, leader=self.is_leader,
@@ -494,6 +495,7 @@ class Agent:
                            else f"python: {self.python_only}"),
             "cell_moves": self.cells.moves if self.cells else None,
             "cell_move_repeats": self.cells.repeats if self.cells else None,
+            "thread_nice": priority.thread_nices(),
         }
         links = {f"{i}->{self.vid}": copy.deepcopy(ls) for i, ls in ll.links.items()} if ll else {}
         self.recorder.write(stats, self.links, self.sources, links, wait)

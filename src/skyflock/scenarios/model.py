@@ -101,6 +101,10 @@ class DdsParams:
     # agents: compiled (the whole tick in one compiled loop where the scenario allows it,
     # distributed/flight.py) | python (tick by tick in Python)
     agent_loop: str = "compiled"
+    # agents: the leader's process's nice value (-20..19; 0: as started). Its samples reach
+    # every follower, so a late leader tick is a missed deadline at all of them; below 0
+    # needs root or RLIMIT_NICE (distributed/priority.py)
+    leader_nice: int = 0
 
 
 @dataclass(frozen=True)

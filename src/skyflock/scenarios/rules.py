@@ -456,6 +456,7 @@ RULES: dict[str, Any] = {
     "dds.tick_phase": Choice(("staggered", "aligned")),
     "dds.neighbourhood": Choice(("all", "cells")),
     "dds.agent_loop": Choice(("compiled", "python")),
+    "dds.leader_nice": Num(-20, 19, integer=True),
     # [qos]: the "custom" profile
     "qos.durability": Choice(("volatile", "transient_local")),
     "qos.reliability": Choice(("best_effort", "reliable")),

@@ -34,7 +34,8 @@ LEADER_KEYS = {  # what each built-in leader path reads (yaw_deg: every vehicle,
     "goal": {"start", "ramp"},
 }
 # agents' features
-DISTRIBUTED_ONLY = ("failover.", "dds.tick_phase", "dds.neighbourhood", "dds.agent_loop")
+DISTRIBUTED_ONLY = ("failover.", "dds.tick_phase", "dds.neighbourhood", "dds.agent_loop",
+                    "dds.leader_nice")
 IDEAL_RUN = "transport = 'ideal' in 'skyflock run' (no DDS in the loop)"
 
 
