@@ -125,7 +125,7 @@ def launch_command(args: argparse.Namespace) -> int:
         animate_ready(args, scenario)
         _ready(scenario, out)
     except (ScenarioError, SecurityError, OutputError, SetupError, TransportError,
-            AnimationError, ValueError) as exc:
+            AnimationError) as exc:
         return fail(str(exc))
     res = launch(scenario, args.scenario, args.overrides, out, args.interface)
     metrics = write_outputs(res, out, plots=not args.no_plots, overrides=args.overrides)

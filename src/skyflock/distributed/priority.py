@@ -15,18 +15,19 @@ import os
 import resource
 
 from ..scenarios.model import Scenario
+from ..scenarios.rules import ScenarioError
 
 CAP_SYS_NICE = 23  # the capability's bit in /proc/self/status CapEff
 
 
 def check(s: Scenario) -> None:
-    """Raise ValueError (one line naming ``dds.leader_nice``) unless this process may give
+    """Raise ScenarioError (one line naming ``dds.leader_nice``) unless this process may give
     a process the nice value the scenario asks of its leader."""
     want = s.dds.leader_nice
     if want >= os.getpriority(os.PRIO_PROCESS, 0) or _may_lower(want):
         return
     soft = resource.getrlimit(resource.RLIMIT_NICE)[0]
-    raise ValueError(f"dds.leader_nice: a nice value of {want} needs root (CAP_SYS_NICE) or "
+    raise ScenarioError(f"dds.leader_nice: a nice value of {want} needs root (CAP_SYS_NICE) or "
                      f"RLIMIT_NICE >= {20 - want} (here {soft}, no CAP_SYS_NICE); 0 leaves "
                      f"it as it is")
 
@@ -37,22 +38,14 @@ def apply(s: Scenario, vid: int) -> None:
     if vid != 0 or s.dds.leader_nice == 0:
         return
     check(s)
-    try:
-        tids = [int(t) for t in os.listdir("/proc/self/task")]
-    except OSError:  # no /proc: this thread only
-        tids = [0]
-    for tid in tids:
+    for tid in _threads() or [0]:  # no /proc: this thread only
         os.setpriority(os.PRIO_PROCESS, tid, s.dds.leader_nice)
 
 
 def thread_nices() -> list[int]:
     """The distinct nice values of this process's threads now (from /proc; [] without)."""
     values = set()
-    try:
-        tids = os.listdir("/proc/self/task")
-    except OSError:
-        return []
-    for tid in tids:
+    for tid in _threads():
         try:
             with open(f"/proc/self/task/{tid}/stat") as f:
                 stat = f.read()
@@ -60,6 +53,14 @@ def thread_nices() -> list[int]:
             continue
         values.add(int(stat[stat.rfind(")") + 2:].split()[16]))
     return sorted(values)
+
+
+def _threads() -> list[int]:
+    """The ids of this process's threads ([] without /proc)."""
+    try:
+        return [int(t) for t in os.listdir("/proc/self/task")]
+    except OSError:
+        return []
 
 
 def _may_lower(want: int) -> bool:
