@@ -98,7 +98,10 @@ def thrust_attitude(a_des, yaw, x, quad, g):
 
 @njit(cache=True, inline="always")
 def wrap_angle(a):
-    """``a`` [rad] wrapped to [-pi, pi)."""
+    """``a`` [rad] wrapped to [-pi, pi): ``a`` itself when it is in that range already (the
+    modulo, a call of Numba's floor-modulo helper, measured 8 % of a physics step)."""
+    if -math.pi <= a < math.pi:
+        return a
     return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 

@@ -36,6 +36,7 @@ from numpy.typing import NDArray
 
 from ..dynamics.sensors import SensorParams
 from ..jit import njit
+from .cascade import wrap_angle
 
 Array = NDArray[np.float64]
 
@@ -95,11 +96,6 @@ def estimator_gains(p: SensorParams, physics_rate: float, gravity: float) -> Est
 
 
 @njit(cache=True, inline="always")
-def _wrap(a):
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
-
-
-@njit(cache=True, inline="always")
 def estimate_predict(g, est, bias_hat, imu, v):
     """Advance vehicle v's estimate ``est[v]`` (12,) by one physics step on its held IMU
     sample ``imu[v]`` (gyro, accelerometer) and its gyro bias estimate ``bias_hat[v]``."""
@@ -125,7 +121,7 @@ def estimate_predict(g, est, bias_hat, imu, v):
     d8 = (sf * wq + cf * wr) / ct
     e[6] += d6 * dt
     e[7] += d7 * dt
-    e[8] = _wrap(e[8] + d8 * dt)
+    e[8] = wrap_angle(e[8] + d8 * dt)
     e[9], e[10], e[11] = wp, wq, wr
 
 
@@ -139,9 +135,9 @@ def estimate_correct(g, est, bias_hat, v, pos, vel, att):
         iv = vel[a] - e[3 + a] if g.gnss else 0.0
         e[a] += g.kpp * ip + g.kpv * iv
         e[3 + a] += g.kvp * ip + g.kvv * iv
-    e0 = 0.0 if g.gnss else _wrap(att[0] - e[6])
-    e1 = 0.0 if g.gnss else _wrap(att[1] - e[7])
-    e2 = _wrap(att[2] - e[8])
+    e0 = 0.0 if g.gnss else wrap_angle(att[0] - e[6])
+    e1 = 0.0 if g.gnss else wrap_angle(att[1] - e[7])
+    e2 = wrap_angle(att[2] - e[8])
     cf, sf = math.cos(e[6]), math.sin(e[6])
     ct, st = math.cos(e[7]), math.sin(e[7])
     k = g.bias_gain  # the error as body rates: W(eta2)^-1 e
@@ -151,4 +147,4 @@ def estimate_correct(g, est, bias_hat, v, pos, vel, att):
     b[2] -= k * (-sf * e1 + cf * ct * e2)  # gnss: the yaw alone tells only this axis' bias
     e[6] += g.att_gain * e0
     e[7] += g.att_gain * e1
-    e[8] = _wrap(e[8] + g.att_gain * e2)
+    e[8] = wrap_angle(e[8] + g.att_gain * e2)
