@@ -299,13 +299,15 @@ def _sense_correct(p, x, rng, est, bias_hat, err, v, clock):
 
 @njit(cache=True)
 def _scratch():
-    """The laws' scratch (k1 (12,), work (4, 12)), aliasing no input, in one buffer padded
-    by SCRATCH_PAD doubles on each side: another thread's scratch, allocated just before or
-    after, never shares a cache line with it (that measured as slow as one thread)."""
-    buf = np.empty(2 * SCRATCH_PAD + 60)
-    k1 = buf[SCRATCH_PAD:SCRATCH_PAD + 12]
-    work = buf[SCRATCH_PAD + 12:SCRATCH_PAD + 60].reshape((4, 12))
-    return k1, work
+    """The laws' scratch (the state x (12,), k1 (12,), work (4, 12)), aliasing no input, in
+    one buffer padded by SCRATCH_PAD doubles on each side: another thread's scratch,
+    allocated just before or after, never shares a cache line with it (that measured as
+    slow as one thread)."""
+    buf = np.empty(2 * SCRATCH_PAD + 72)
+    x = buf[SCRATCH_PAD:SCRATCH_PAD + 12]
+    k1 = buf[SCRATCH_PAD + 12:SCRATCH_PAD + 24]
+    work = buf[SCRATCH_PAD + 24:SCRATCH_PAD + 72].reshape((4, 12))
+    return x, k1, work
 
 
 # long: the physics steps of a run of vehicles (controller on the estimate, allocation,
@@ -338,13 +340,14 @@ def vehicles_steps(p, b, rate_user, vehicles, n_steps, advance_last, start, out)
     sensing, battery, est_err = p.sensors.on, b.battery, b.est_err
     had_applied, had_sigma, clock = start
     diags, stopped = out
-    k1, work = _scratch()
+    x, k1, work = _scratch()
     for v in range(vehicles[0], vehicles[1]):
-        # x is a copy, written back after the steps, and the diagnostics are scalars: a view
-        # of a swarm array counts a reference on the array at each use, and with threads
-        # those counts are atomic operations on one cache line both cores write (measured
-        # as slow as one thread)
-        x, err, stopped[v] = state[v].copy(), est_err[v], n_steps
+        # x is the thread's scratch row, written back after the steps, and the diagnostics
+        # are scalars: a view of a swarm array counts a reference on the array at each use,
+        # and with threads those counts are atomic operations on one cache line both cores
+        # write (measured as slow as one thread)
+        x[:] = state[v]
+        err, stopped[v] = est_err[v], n_steps
         pe_max = sig_max = sig_rate_max = 0.0
         seen = est[v] if sensing else x  # what the controllers know of the state
         for step in range(n_steps):
