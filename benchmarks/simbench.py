@@ -19,6 +19,7 @@ from skyflock.jit import njit, prange, set_threads
 from skyflock.scenarios import load
 from skyflock.sim.engine import simulate
 
+from . import threadprofile
 from .common import Row, Skipped, best_of, check
 from .reference import simulate_reference
 
@@ -173,6 +174,12 @@ def _kernel_speedup() -> tuple[float, float]:
     return times[0], times[1]
 
 
+def _flight_rate(followers: int, quick: bool) -> float:
+    """Vehicle-steps/s of the physics steps alone of ``followers`` in flight, on 2 threads."""
+    s = load("paper-fig3", [*swarm(followers, 0.1 if quick else 0.5), "physics.threads=2"])
+    return threadprofile.steps_rate(s, 2)
+
+
 def threads_rows(quick: bool) -> tuple[list[Row], dict]:
     """The physics steps on two threads (``physics.threads = 2``): 10,000 and 100,000
     followers against the 1-thread run, the cost exponent on two threads, and the speedup
@@ -189,10 +196,12 @@ def threads_rows(quick: bool) -> tuple[list[Row], dict]:
     one, one_rtf = _vehicle_steps([*swarm(big, 0.1 if quick else 0.5), "physics.threads=1"], 1)
     two, two_rtf = raw["sizes"][big]["vehicle_steps_per_s"], raw["sizes"][big]["rtf"]
     t1, t2 = _kernel_speedup()
+    flight, (_, pair) = _flight_rate(big, quick), threadprofile.pair_rates(big, [])
     xs = sorted(cost)
     expo = float(np.polyfit(np.log(xs), np.log([cost[v] for v in xs]), 1)[0])
     raw.update(one_thread={"vehicle_steps_per_s": one, "rtf": one_rtf},
-               kernel={"one_thread_s": t1, "two_threads_s": t2}, cost_exponent=expo)
+               kernel={"one_thread_s": t1, "two_threads_s": t2}, cost_exponent=expo,
+               physics_in_flight={"two_threads": flight, "two_processes": pair})
     rows = [
         Row(f"{big:,} followers, ideal, 1 kHz, 2 threads: vehicle-steps/s (RTF {two_rtf:.3g})",
             two, "vehicle-steps/s", "the same on 1 thread (same run)", one,
@@ -207,6 +216,9 @@ def threads_rows(quick: bool) -> tuple[list[Row], dict]:
         Row(f"2-thread speedup of {big:,} followers (2 threads over 1)", two / one, "x",
             "2-thread speedup of a trivial kernel of independent multiply-adds (same run)",
             t1 / t2),
+        Row(f"physics steps of {big:,} followers in flight, 2 threads: vehicle-steps/s", flight,
+            "vehicle-steps/s", "two one-thread processes of the same at once, summed (same run):"
+            " the host's ceiling for two workers", pair),
     ]
     return rows, raw
 

@@ -2,41 +2,66 @@
 
 ``python -m benchmarks.threadprofile [--followers 10000] [--duration 0.5] [--set KEY=VALUE]``:
 paper-fig3 on the ring :func:`simbench.swarm` sizes (with the ``--set`` overrides, e.g.
-``wind.gusts=moderate``), on 1 and on 2 threads; for each, the physics steps
-alone (``inner_steps`` / ``inner_steps_threads`` called on the run's own buffers, 10 steps
-per call as between two 100 Hz ticks, best of 3) and the whole ``simulate()`` (best of 2),
-in vehicle-steps/s. The rest of a run's time per vehicle-step (the control-rate tick:
+``wind.gusts=moderate``), on 1 and on 2 threads; for each, the physics steps alone
+(``inner_steps`` / ``inner_steps_threads`` called on the run's own buffers, 10 steps per
+call as between two 100 Hz ticks, best of 3) and the whole ``simulate()`` (best of 2), in
+vehicle-steps/s. The rest of a run's time per vehicle-step (the control-rate tick:
 formation law, neighbour grid, guard, thrust and attitude, records) is the difference of
 the two inverses; it runs on one thread.
+
+The physics steps are timed on a swarm in flight: the run's loop first flies
+``FLIGHT_TICKS`` ticks, and every call starts again from that state. (Timed on the level
+swarm of the first tick they looked half as costly: the sine and cosine of an angle of
+exactly zero take libm's shortcut.)
+
+The last line is the host's own ceiling for two workers: the same one-thread physics
+steps in two processes at once (nothing shared but the machine), their summed rate over
+one process alone. ``--physics-only`` prints the one-thread rate alone (what each of the
+two processes runs).
 """
 
 from __future__ import annotations
 
 import argparse
+import subprocess
+import sys
 import time
 
-from .simbench import swarm, warm_up
-
 STEPS = 10  # physics steps per call: one 100 Hz tick at 1 kHz
+FLIGHT_TICKS = 30  # ticks flown before the physics steps are timed (0.3 s: in flight)
 
 
-def _steps_rate(s, threads: int) -> float:
-    """Vehicle-steps/s of the physics steps alone for the scenario ``s``."""
+def _flying(s):
+    """The run's loop parameters, buffers and user laws after FLIGHT_TICKS ticks of ``s``."""
+    from skyflock.sim import engine
+    from skyflock.sim.setup import build_trajectory
+    from skyflock.sim.transports import IdealTransport
+
+    traj = build_trajectory(s.leader, s.trajectory_params)
+    p, ib, ob, rec, loops, user = engine._set_up(s, IdealTransport(s.followers), traj)
+    rec = engine._reserve(rec, FLIGHT_TICKS + 2, FLIGHT_TICKS + 2)
+    refs = engine._references(traj, 0, FLIGHT_TICKS, p.outer_div, p.steps, p.inner.dt)
+    loops.run_ticks(p, user, refs, FLIGHT_TICKS, False, ib, ob, rec)
+    return p, ib, (user[0], user[1])
+
+
+def steps_rate(s, threads: int) -> float:
+    """Vehicle-steps/s of the physics steps alone for the scenario ``s``, in flight."""
     from skyflock.jit import set_threads
     from skyflock.sim import inner_loop as il
-    from skyflock.sim.setup import build_trajectory, initial_state
 
-    ib = il.inner_buffers(s, initial_state(s, build_trajectory(s.leader, s.trajectory_params)))
-    p, user = il.inner_params(s), il.user_rate(s, ib.state)
+    p, ib, rate_user = _flying(s)
+    start = ib.state.copy()
     steps = il.inner_steps_threads if threads > 1 else il.inner_steps
     set_threads(threads)
-    steps(p, ib, user, STEPS, True)
+    steps(p.inner, ib, rate_user, STEPS, True)
     calls = max(1, int(2e6 // (s.vehicles * STEPS)))
     best = float("inf")
     for _ in range(3):
         t = time.perf_counter()
         for _ in range(calls):
-            steps(p, ib, user, STEPS, True)
+            ib.state[:] = start  # every call from the same state in flight
+            steps(p.inner, ib, rate_user, STEPS, True)
         best = min(best, time.perf_counter() - t)
     return s.vehicles * STEPS * calls / best
 
@@ -52,25 +77,51 @@ def _run_rate(s) -> float:
     return s.vehicles * s.duration * s.physics.rate / best
 
 
+def pair_rates(followers: int, overrides: list[str]) -> tuple[float, float]:
+    """(one process alone, two processes at once summed) [vehicle-steps/s] of the one-thread
+    physics steps of ``followers``, each in a process of its own."""
+    cmd = [sys.executable, "-m", "benchmarks.threadprofile", "--physics-only",
+           "--followers", str(followers), *(a for o in overrides for a in ("--set", o))]
+
+    def rates(n: int) -> list[float]:
+        procs = [subprocess.Popen(cmd, stdout=subprocess.PIPE, text=True) for _ in range(n)]
+        outs = [p.communicate()[0] for p in procs]
+        if any(p.returncode for p in procs):
+            raise RuntimeError(f"{' '.join(cmd)} failed")
+        return [float(o.split()[-1]) for o in outs]
+
+    return rates(1)[0], sum(rates(2))
+
+
 def main(argv: list[str] | None = None) -> int:
     from skyflock.scenarios import load
+
+    from .simbench import swarm, warm_up  # simbench uses this module's rates
 
     ap = argparse.ArgumentParser(prog="python -m benchmarks.threadprofile")
     ap.add_argument("--followers", type=int, default=10_000)
     ap.add_argument("--duration", type=float, default=0.5)
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                     help="a scenario override (repeatable)")
+    ap.add_argument("--physics-only", action="store_true",
+                    help="print the one-thread physics steps' rate alone")
     a = ap.parse_args(argv)
+    over = [*swarm(a.followers, a.duration), *a.set]
+    if a.physics_only:
+        print(f"{steps_rate(load('paper-fig3', [*over, 'physics.threads=1']), 1):.6g}")
+        return 0
     warm_up()
     print("| threads | physics steps alone [vehicle-steps/s] | whole run [vehicle-steps/s] "
           "| the rest [us per vehicle-step] |")
     print("|---|---|---|---|")
     for threads in (1, 2):
-        s = load("paper-fig3", [*swarm(a.followers, a.duration), *a.set,
-                                f"physics.threads={threads}"])
-        inner, run = _steps_rate(s, threads), _run_rate(s)
+        s = load("paper-fig3", [*over, f"physics.threads={threads}"])
+        inner, run = steps_rate(s, threads), _run_rate(s)
         rest = 1e6 * (1.0 / run - 1.0 / inner)
         print(f"| {threads} | {inner:.3g} | {run:.3g} | {rest:.3f} |")
+    one, two = pair_rates(a.followers, a.set)
+    print(f"\ntwo one-thread processes at once: {two:.3g} vehicle-steps/s summed, "
+          f"{two / one:.2f}x one process alone ({one:.3g})")
     return 0
 
 
