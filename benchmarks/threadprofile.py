@@ -17,7 +17,7 @@ exactly zero take libm's shortcut.)
 The last line is the host's own ceiling for two workers: the same one-thread physics
 steps in two processes at once (nothing shared but the machine), their summed rate over
 one process alone. ``--physics-only`` prints the one-thread rate alone (what each of the
-two processes runs).
+two processes runs); ``--parts`` times each part of a tick in flight on one thread.
 """
 
 from __future__ import annotations
@@ -31,8 +31,9 @@ STEPS = 10  # physics steps per call: one 100 Hz tick at 1 kHz
 FLIGHT_TICKS = 30  # ticks flown before the physics steps are timed (0.3 s: in flight)
 
 
-def _flying(s):
-    """The run's loop parameters, buffers and user laws after FLIGHT_TICKS ticks of ``s``."""
+def _flying(s, full: bool = False):
+    """The run's loop parameters, buffers and rate laws after FLIGHT_TICKS ticks of ``s``
+    (``full``: every buffer, records and user laws too, for :func:`parts`)."""
     from skyflock.sim import engine
     from skyflock.sim.setup import build_trajectory
     from skyflock.sim.transports import IdealTransport
@@ -42,7 +43,36 @@ def _flying(s):
     rec = engine._reserve(rec, FLIGHT_TICKS + 2, FLIGHT_TICKS + 2)
     refs = engine._references(traj, 0, FLIGHT_TICKS, p.outer_div, p.steps, p.inner.dt)
     loops.run_ticks(p, user, refs, FLIGHT_TICKS, False, ib, ob, rec)
-    return p, ib, (user[0], user[1])
+    return (p, ib, ob, rec, user, refs) if full else (p, ib, (user[0], user[1]))
+
+
+def parts(s) -> list[tuple[str, float]]:
+    """(part, us per vehicle-step) of one tick of ``s`` in flight, one thread each part
+    (10 physics steps per tick; a record's parts at every tick, as if records were at 100
+    Hz: divide by 10 for the runs here)."""
+    from skyflock.sim import tick_loop as tl
+
+    p, ib, ob, rec, user, refs = _flying(s, full=True)
+    rate, shape, pos = (user[0], user[1]), user[2], user[3]
+    calls = {
+        "view: leader, repulsion grid": lambda: tl._ideal_view(p, 0.3, ib.state, ob),
+        "laws: leader, guard, followers, thrust and attitude":
+            lambda: tl._outer_tick(p, (shape, pos), refs[0], ib.state, ib, ob),
+        "closest pair": lambda: tl._separation(p, ib.state, ob),
+        "checks: finite, ground": lambda: (tl._finite(ib.state),
+                                           tl.crashed(ib.state, ob.modes, p.ground)),
+        "a record": lambda: (tl._record_before(p, shape, 1, (0.3, refs[0, 0:3], 1.0), ib, ob,
+                                               rec), tl._record_after(p, 1, ib, rec)),
+        "physics steps (this thread count)": lambda: tl._physics(p, ib, rate, STEPS, True),
+    }
+    out = []
+    for name, call in calls.items():
+        call()
+        t = time.perf_counter()
+        for _ in range(10):
+            call()
+        out.append((name, 1e6 * (time.perf_counter() - t) / (10 * s.vehicles * STEPS)))
+    return out
 
 
 def steps_rate(s, threads: int) -> float:
@@ -105,10 +135,17 @@ def main(argv: list[str] | None = None) -> int:
                     help="a scenario override (repeatable)")
     ap.add_argument("--physics-only", action="store_true",
                     help="print the one-thread physics steps' rate alone")
+    ap.add_argument("--parts", action="store_true",
+                    help="time each part of a tick on one thread instead")
     a = ap.parse_args(argv)
     over = [*swarm(a.followers, a.duration), *a.set]
     if a.physics_only:
         print(f"{steps_rate(load('paper-fig3', [*over, 'physics.threads=1']), 1):.6g}")
+        return 0
+    if a.parts:
+        print("| part of a tick | us per vehicle-step |\n|---|---|")
+        for name, us in parts(load("paper-fig3", [*over, "physics.threads=1"])):
+            print(f"| {name} | {us:.4f} |")
         return 0
     warm_up()
     print("| threads | physics steps alone [vehicle-steps/s] | whole run [vehicle-steps/s] "
