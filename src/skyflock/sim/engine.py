@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import functools
 import math
+import os
 import time
 from collections.abc import Callable
 from dataclasses import replace
@@ -84,6 +85,17 @@ CHUNK_VEHICLE_STEPS = 200_000  # vehicle-steps per call with the ideal transport
 RESERVE_BYTES = 64 * 2**20  # records reserved at once before growing by doubling
 
 
+def _memory_bytes() -> int:
+    """This machine's physical memory [bytes] (0 where the OS does not say)."""
+    try:
+        return int(os.sysconf("SC_PHYS_PAGES")) * int(os.sysconf("SC_PAGE_SIZE"))
+    except (AttributeError, OSError, ValueError):
+        return 0
+
+
+WHOLE_RUN_BYTES = _memory_bytes() // 2  # a run's records up to this: reserved in one go
+
+
 def _outer_buffers(s: Scenario) -> OuterBuffers:
     n, nf = s.vehicles, s.followers
     grid = Grid(nf)
@@ -115,13 +127,20 @@ def _records(rows: int, n: int, nf: int, battery: int) -> Records:
 
 
 def _reserve(rec: Records, need: int, most: int) -> Records:
-    """Records holding at least ``need`` of at most ``most`` rows, keeping what ``rec`` holds:
-    up to ``RESERVE_BYTES`` at once, then doubling."""
+    """Records holding at least ``need`` of at most ``most`` rows, keeping what ``rec`` holds.
+
+    The whole run's ``most`` rows at once when they take at most WHOLE_RUN_BYTES: the arrays
+    are ``np.empty``, whose pages the OS backs only as the run writes them, so a run that
+    ends early uses no more memory, and nothing is copied (growing the records of a
+    1,000-follower run at 100 Hz, 136 MB, cost it 0.2-0.6 s of 2.7-3.8 s:
+    ``benchmarks.reserveprofile``). A bigger run: up to ``RESERVE_BYTES`` at once, then
+    doubling."""
     cap = len(rec.t)
     if need <= cap:
         return rec
     row = sum(a.itemsize * int(np.prod(a.shape[1:])) for a in rec)
-    rows = min(most, max(need, 2 * cap, RESERVE_BYTES // row))
+    first = most if most * row <= WHOLE_RUN_BYTES else RESERVE_BYTES // row
+    rows = min(most, max(need, 2 * cap, first))
     grown: list[Any] = []  # each column keeps its own dtype
     for old in rec:
         new = np.empty((rows, *old.shape[1:]), dtype=old.dtype)
