@@ -31,9 +31,9 @@ STEPS = 10  # physics steps per call: one 100 Hz tick at 1 kHz
 FLIGHT_TICKS = 30  # ticks flown before the physics steps are timed (0.3 s: in flight)
 
 
-def _flying(s, full: bool = False):
-    """The run's loop parameters, buffers and rate laws after FLIGHT_TICKS ticks of ``s``
-    (``full``: every buffer, records and user laws too, for :func:`parts`)."""
+def _flying(s):
+    """The run's loop parameters, buffers, records, user laws and references after
+    FLIGHT_TICKS ticks of ``s``."""
     from skyflock.sim import engine
     from skyflock.sim.setup import build_trajectory
     from skyflock.sim.transports import IdealTransport
@@ -43,7 +43,7 @@ def _flying(s, full: bool = False):
     rec = engine._reserve(rec, FLIGHT_TICKS + 2, FLIGHT_TICKS + 2)
     refs = engine._references(traj, 0, FLIGHT_TICKS, p.outer_div, p.steps, p.inner.dt)
     loops.run_ticks(p, user, refs, FLIGHT_TICKS, False, ib, ob, rec)
-    return (p, ib, ob, rec, user, refs) if full else (p, ib, (user[0], user[1]))
+    return p, ib, ob, rec, user, refs
 
 
 def parts(s) -> list[tuple[str, float]]:
@@ -52,7 +52,7 @@ def parts(s) -> list[tuple[str, float]]:
     Hz: divide by 10 for the runs here)."""
     from skyflock.sim import tick_loop as tl
 
-    p, ib, ob, rec, user, refs = _flying(s, full=True)
+    p, ib, ob, rec, user, refs = _flying(s)
     rate, shape, pos = (user[0], user[1]), user[2], user[3]
     calls = {
         "view: leader, repulsion grid": lambda: tl._ideal_view(p, 0.3, ib.state, ob),
@@ -80,7 +80,8 @@ def steps_rate(s, threads: int) -> float:
     from skyflock.jit import set_threads
     from skyflock.sim import inner_loop as il
 
-    p, ib, rate_user = _flying(s)
+    p, ib, _, _, user, _ = _flying(s)
+    rate_user = (user[0], user[1])
     start = ib.state.copy()
     steps = il.inner_steps_threads if threads > 1 else il.inner_steps
     set_threads(threads)
