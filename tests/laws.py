@@ -17,6 +17,7 @@ from skyflock.control.projection import convex_bound as _convex_bound
 from skyflock.control.projection import project as _project
 from skyflock.dynamics import QuadrotorParams, model
 from skyflock.dynamics import derivative as _derivative
+from skyflock.dynamics import euler_trig as _euler_trig
 from skyflock.dynamics import mix as _mix
 from skyflock.dynamics import rk4_step as _rk4_step
 from skyflock.formation.potentials import FormationParams, formation_gains
@@ -67,9 +68,9 @@ def rk4_step(state: np.ndarray, inputs: RotorInputs, params: QuadrotorParams,
     m, x = model(params), np.array(state, dtype=float)
     k1, work = derivative(state, inputs, params, inertia), np.empty((4, 12))
     for v in range(x.shape[0]):
-        _rk4_step(x[v], k1[v], float(inputs.thrust[v]), _rows(inputs.torque[v])[0],
-                  float(inputs.omega_sum[v]), _rows(inertia[v])[0], (0.0, 0.0, 0.0), m, dt,
-                  work)
+        _rk4_step(x[v], _euler_trig(x[v]), k1[v], float(inputs.thrust[v]),
+                  _rows(inputs.torque[v])[0], float(inputs.omega_sum[v]),
+                  _rows(inertia[v])[0], (0.0, 0.0, 0.0), m, dt, work)
     return x
 
 

@@ -23,7 +23,7 @@ from scipy.spatial.transform import Rotation
 
 from skyflock.dynamics.params import QuadrotorParams
 from skyflock.dynamics.presets import CRAZYFLIE, PRESETS, X500
-from skyflock.dynamics.quadrotor import derivative, mix, model, rk4_step
+from skyflock.dynamics.quadrotor import derivative, euler_trig, mix, model, rk4_step
 
 NO_AERO = {"drag_translational": 0.0, "drag_rotational": 0.0, "rotor_inertia": 0.0}
 PX4_ORDER = (2, 0, 3, 1)  # skyflock rotor i (front-left, clockwise) is PX4 x500's rotor_k
@@ -91,7 +91,7 @@ def fly_skyflock(p: QuadrotorParams, x0: np.ndarray, speeds: np.ndarray, t: floa
     inertia, calm = tuple(p.inertia), (0.0, 0.0, 0.0)
     for _ in range(round(t / dt)):
         derivative(x, thrust, torque, om, inertia, calm, m, k1)
-        rk4_step(x, k1, thrust, torque, om, inertia, calm, m, dt, work)
+        rk4_step(x, euler_trig(x), k1, thrust, torque, om, inertia, calm, m, dt, work)
     return x
 
 

@@ -24,7 +24,13 @@ from strategies import (
     wrenches,
 )
 
-from skyflock.dynamics import QuadrotorParams, hover_state, mixer_matrix
+from skyflock.dynamics import (
+    QuadrotorParams,
+    euler_trig,
+    hover_state,
+    mixer_matrix,
+    turned_trig,
+)
 
 pytestmark = pytest.mark.parallel  # no DDS, no wall-clock timing
 
@@ -400,3 +406,18 @@ def test_fast_inner_loop_matches_numpy_reference() -> None:
             for name in ("theta_hat", "sigma_hat"):  # the same Gamma amplification
                 np.testing.assert_allclose(getattr(fast.cstate, name), getattr(ref.cstate, name),
                                            rtol=1e-7, atol=1e-7)
+
+
+@pytest.mark.parametrize("scale", [1e-9, 1e-3, 0.049, 0.051, 0.5, 3.0])
+def test_turned_trig_is_the_sine_and_cosine_of_the_turned_angles(scale: float) -> None:
+    """An RK4 stage's sines and cosines, from the step's own turned by the stage's increment
+    (series below SMALL_TURN, libm above), agree with libm's of the sum to a few roundings."""
+    rng = np.random.default_rng(7)
+    angles = rng.uniform(-np.pi, np.pi, (200, 3))
+    turns = rng.uniform(-scale, scale, (200, 3))
+    for a, d in zip(angles, turns, strict=True):
+        x = np.zeros(12)
+        x[6:9] = a
+        got = np.array(turned_trig(euler_trig(x), d[0], d[1], d[2]))
+        want = np.array([f(a[i] + d[i]) for i in range(3) for f in (np.cos, np.sin)])
+        assert_allclose(got, want, rtol=0, atol=2e-15)

@@ -117,15 +117,16 @@ def sqrt_controller(e, gain, accel):
 
 
 @njit(cache=True, inline="always")
-def rate_reference(x, euler_des, g):
+def rate_reference(x, trig, euler_des, g):
     """Body-rate reference (Vec3) [rad/s] from the attitude error of state ``x`` (12,) to
-    ``euler_des`` (3,): square-root attitude loop, W(eta2)^-1, clipped to +-max_rate."""
+    ``euler_des`` (3,): square-root attitude loop, W(eta2)^-1, clipped to +-max_rate.
+    ``trig``: (cos phi, sin phi, cos theta, sin theta, ...) of ``x``'s angles
+    (``dynamics.quadrotor.euler_trig``, which the caller also gives the model)."""
     acc = g.max_angular_accel
     dphi = sqrt_controller(wrap_angle(euler_des[0] - x[6]), g.attitude_gain, acc)
     dth = sqrt_controller(wrap_angle(euler_des[1] - x[7]), g.attitude_gain, acc)
     dpsi = sqrt_controller(wrap_angle(euler_des[2] - x[8]), g.yaw_gain, acc)
-    cf, sf = math.cos(x[6]), math.sin(x[6])
-    ct, st = math.cos(x[7]), math.sin(x[7])
+    cf, sf, ct, st = trig[0], trig[1], trig[2], trig[3]
     lim = g.max_rate
     return (min(max(dphi - st * dpsi, -lim), lim),
             min(max(cf * dth + sf * ct * dpsi, -lim), lim),

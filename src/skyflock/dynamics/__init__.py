@@ -9,12 +9,15 @@ from .quadrotor import (
     VEL,
     QuadrotorModel,
     derivative,
+    derivative_at,
+    euler_trig,
     hover_state,
     mix,
     mixer_matrix,
     model,
     rk4_step,
     swarm_derivative,
+    turned_trig,
 )
 
 __all__ = [
@@ -26,10 +29,13 @@ __all__ = [
     "QuadrotorModel",
     "QuadrotorParams",
     "derivative",
+    "derivative_at",
+    "euler_trig",
     "hover_state",
     "mix",
     "mixer_matrix",
     "model",
     "rk4_step",
     "swarm_derivative",
+    "turned_trig",
 ]

@@ -94,6 +94,43 @@ def mix(forces, m):
     return torque, f1 + f2 + f3 + f4, om
 
 
+SMALL_TURN = 0.05  # [rad] a turn below it has its sine and cosine by their series
+
+
+@njit(cache=True, inline="always")
+def euler_trig(x):
+    """(cos phi, sin phi, cos theta, sin theta, cos psi, sin psi) of state ``x`` (12,): the
+    rotation of eq. (2) as :func:`derivative_at` reads it."""
+    return (math.cos(x[6]), math.sin(x[6]), math.cos(x[7]), math.sin(x[7]),
+            math.cos(x[8]), math.sin(x[8]))
+
+
+@njit(cache=True, inline="always")
+def _turn(c, s, d):
+    """cos and sin of a + d from those of a (the angle-sum identities). For |d| <
+    SMALL_TURN, those of d by their series to d^8: the first term left out is below
+    d^9 / 9! < 6e-18, under a rounding of the sum."""
+    if abs(d) < SMALL_TURN:
+        d2 = d * d
+        sd = d * (1.0 - d2 * (1.0 / 6.0) * (1.0 - d2 * (1.0 / 20.0) * (1.0 - d2 * (1.0 / 42.0))))
+        cd = 1.0 - d2 * 0.5 * (1.0 - d2 * (1.0 / 12.0) * (
+            1.0 - d2 * (1.0 / 30.0) * (1.0 - d2 * (1.0 / 56.0))))
+    else:
+        cd, sd = math.cos(d), math.sin(d)
+    return c * cd - s * sd, s * cd + c * sd
+
+
+@njit(cache=True, inline="always")
+def turned_trig(trig, d0, d1, d2):
+    """:func:`euler_trig` of the angles turned by (d0, d1, d2) [rad], from ``trig`` of the
+    angles: an RK4 stage's angles are the step's own plus a small turn, and this costs a
+    fraction of three more sines and cosines."""
+    cf, sf = _turn(trig[0], trig[1], d0)
+    ct, st = _turn(trig[2], trig[3], d1)
+    cp, sp = _turn(trig[4], trig[5], d2)
+    return cf, sf, ct, st, cp, sp
+
+
 @njit(cache=True, inline="always")
 def derivative(x, thrust, torque, omega_sum, inertia, wind, m, out):
     """Right-hand side of eq. (1) and (5) with the Euler kinematics, into ``out`` (12,).
@@ -103,11 +140,17 @@ def derivative(x, thrust, torque, omega_sum, inertia, wind, m, out):
     [kg m^2] (Vec3; the simulator may make it differ from the model the controller knows);
     ``wind`` the air's velocity [m/s, world] (Vec3): eq. (1)'s drag acts on v - wind.
     """
+    derivative_at(x, euler_trig(x), thrust, torque, omega_sum, inertia, wind, m, out)
+
+
+# long: derivative's inputs and the sines and cosines of x's angles
+@njit(cache=True, inline="always")
+def derivative_at(x, trig, thrust, torque, omega_sum, inertia, wind, m, out):
+    """:func:`derivative` with the sines and cosines of ``x``'s angles given (``trig``, as
+    :func:`euler_trig` returns them): a caller that has them saves the six calls."""
     vx, vy, vz = x[3], x[4], x[5]  # every input is read before ``out`` is written
     wx, wy, wz = wind[0], wind[1], wind[2]
-    cf, sf = math.cos(x[6]), math.sin(x[6])
-    ct, st = math.cos(x[7]), math.sin(x[7])
-    cp, sp = math.cos(x[8]), math.sin(x[8])
+    cf, sf, ct, st, cp, sp = trig
     p, q, r = x[9], x[10], x[11]
     ix, iy, iz = inertia[0], inertia[1], inertia[2]
     t0, t1, t2 = torque[0], torque[1], torque[2]
@@ -132,26 +175,36 @@ def derivative(x, thrust, torque, omega_sum, inertia, wind, m, out):
     out[11] = (-(iy - ix) * p * q - kr * r + t2) / iz
 
 
-# long: the held rotor inputs (thrust, torque, rotor speed sum) and wind as derivative takes
-# them, and the caller's k1 and scratch rows (arrays that alias nothing keep the step in
-# registers)
 @njit(cache=True, inline="always")
-def rk4_step(x, k1, thrust, torque, omega_sum, inertia, wind, m, dt, work):
+def _stage(x, k, h, tmp):
+    """x + h k into ``tmp``: an RK4 stage's state."""
+    for i in range(12):
+        tmp[i] = x[i] + h * k[i]
+
+
+# long: the held rotor inputs (thrust, torque, rotor speed sum) and wind as derivative takes
+# them, x's sines and cosines, and the caller's k1 and scratch rows (arrays that alias
+# nothing keep the step in registers)
+@njit(cache=True, inline="always")
+def rk4_step(x, trig, k1, thrust, torque, omega_sum, inertia, wind, m, dt, work):
     """One classical Runge-Kutta 4 step of length dt [s] of :func:`derivative`, in place.
 
-    ``k1`` (12,) is the derivative at ``x`` (the caller has it: it also gives sigma(t));
-    ``work`` (4, 12) scratch. Inputs (and the wind) are held over the step.
+    ``trig`` is :func:`euler_trig` of ``x`` and ``k1`` (12,) the derivative at ``x`` (the
+    caller has both: k1 also gives sigma(t)); ``work`` (4, 12) scratch. Inputs (and the
+    wind) are held over the step. Each stage's sines and cosines are those of ``x`` turned
+    by the stage's angle increment (:func:`turned_trig`).
     """
     k2, k3, k4, tmp = work[0], work[1], work[2], work[3]
-    for i in range(12):
-        tmp[i] = x[i] + 0.5 * dt * k1[i]
-    derivative(tmp, thrust, torque, omega_sum, inertia, wind, m, k2)
-    for i in range(12):
-        tmp[i] = x[i] + 0.5 * dt * k2[i]
-    derivative(tmp, thrust, torque, omega_sum, inertia, wind, m, k3)
-    for i in range(12):
-        tmp[i] = x[i] + dt * k3[i]
-    derivative(tmp, thrust, torque, omega_sum, inertia, wind, m, k4)
+    h = 0.5 * dt
+    _stage(x, k1, h, tmp)
+    derivative_at(tmp, turned_trig(trig, h * k1[6], h * k1[7], h * k1[8]), thrust, torque,
+                  omega_sum, inertia, wind, m, k2)
+    _stage(x, k2, h, tmp)
+    derivative_at(tmp, turned_trig(trig, h * k2[6], h * k2[7], h * k2[8]), thrust, torque,
+                  omega_sum, inertia, wind, m, k3)
+    _stage(x, k3, dt, tmp)
+    derivative_at(tmp, turned_trig(trig, dt * k3[6], dt * k3[7], dt * k3[8]), thrust, torque,
+                  omega_sum, inertia, wind, m, k4)
     for i in range(12):
         x[i] = x[i] + (dt / 6.0) * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
 

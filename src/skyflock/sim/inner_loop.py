@@ -57,7 +57,16 @@ from ..control.plugins import rate_law
 from ..dynamics.battery import BatteryModel, battery_model, battery_rows, battery_step
 from ..dynamics.energy import EnergyModel, axial_speed, electrical_power, energy_model
 from ..dynamics.motors import MotorModel, fault_table, motor_forces, motor_model
-from ..dynamics.quadrotor import EULER, RATES, QuadrotorModel, derivative, mix, model, rk4_step
+from ..dynamics.quadrotor import (
+    EULER,
+    RATES,
+    QuadrotorModel,
+    derivative_at,
+    euler_trig,
+    mix,
+    model,
+    rk4_step,
+)
 from ..dynamics.sensors import (
     IMU_STATES,
     SensorModel,
@@ -354,7 +363,9 @@ def vehicles_steps(p, b, rate_user, vehicles, n_steps, advance_last, start, out)
             first, has_applied = step == 0, had_applied or step > 0
             integrate = advance_last or step < n_steps - 1
             applied_v, rates = row(applied, v), (seen[9], seen[10], seen[11])
-            rr = rate_reference(seen, row(euler_des, v), p.cascade)
+            tx = euler_trig(x)  # the model's and, without sensors, the controller's
+            rr = rate_reference(seen, euler_trig(seen) if sensing else tx, row(euler_des, v),
+                                p.cascade)
             if p.rate_law == RATE_L1:
                 if first:
                     store_row(first_th, v, row(theta, v))
@@ -390,7 +401,7 @@ def vehicles_steps(p, b, rate_user, vehicles, n_steps, advance_last, start, out)
             if p.energy.on:  # the power of the forces given, drawn from the pack
                 power = electrical_power(p.energy, forces, axial_speed(x, wind))
                 battery_step(p.battery, battery, v, power, p.dt, integrate, first)
-            derivative(x, thr, torque, om, iv, wind, p.quad, k1)
+            derivative_at(x, tx, thr, torque, om, iv, wind, p.quad, k1)
             sn, dn = _sigma_terms(p.l1, k1, applied_v, sigma_prev, v, first, had_sigma or not first,
                                   first_sg)
             sig_max, sig_rate_max = max(sig_max, sn), max(sig_rate_max, dn)
@@ -399,7 +410,7 @@ def vehicles_steps(p, b, rate_user, vehicles, n_steps, advance_last, start, out)
                     if (clock + step) % p.sensors.imu_div == 0:
                         imu_sample(p.sensors, x, (k1[3], k1[4], k1[5]), sbias, imu, srng, v)
                     estimate_predict(p.estimator, est, bias_hat, imu, v)
-                rk4_step(x, k1, thr, torque, om, iv, wind, p.quad, p.dt, work)
+                rk4_step(x, tx, k1, thr, torque, om, iv, wind, p.quad, p.dt, work)
                 if sensing:
                     _sense_correct(p, x, srng, est, bias_hat, err, v, clock + step + 1)
         state[v] = x
