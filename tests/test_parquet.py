@@ -43,12 +43,14 @@ def test_parquet_holds_the_csv_columns_and_values(tmp_path: Path) -> None:
 
 
 def test_row_groups_are_the_whole_table(tmp_path: Path, monkeypatch) -> None:
-    """Written a group at a time (here 1,000 rows), read back equal to the records, bit for bit."""
+    """Written a group of whole samples at a time (here at most 100 rows: 20 samples of 5
+    vehicles), read back equal to the records, bit for bit."""
     res = run(load("paper-fig3", ["duration=1", "followers=4"]))
-    monkeypatch.setattr(timeseries, "PARQUET_ROWS", 1000)
+    monkeypatch.setattr(timeseries, "PARQUET_ROWS", 100)
     write_parquet(res, tmp_path / "t.parquet")
     f = pq.ParquetFile(tmp_path / "t.parquet")
-    assert f.metadata.num_row_groups == -(-5 * 101 // 1000) and f.metadata.num_rows == 505
+    assert f.metadata.num_row_groups == -(-101 // 20) and f.metadata.num_rows == 505
+    assert all(f.metadata.row_group(g).num_rows == 100 for g in range(5))
     got, want = f.read(), records(res)
     for c in COLUMNS.split(","):
         assert np.array_equal(got.column(c).to_numpy(), want[c]), c

@@ -16,7 +16,6 @@ extra): typed columns, compressed, read by pandas, polars, DuckDB and MATLAB's p
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Literal
 
 import numpy as np
 
@@ -41,23 +40,34 @@ def _energy(res: Result) -> bool:
     return res.battery.ndim == 3 and res.battery.shape[2] == len(SAMPLE_NAMES)
 
 
-def _table(res: Result, order: Literal["C", "F"] = "C") -> np.ndarray:
-    """(samples x vehicles, 22 or 27) float table, the columns of :func:`columns`; ``order``
-    "F" lays each column out contiguously (Parquet's writer takes them without a copy)."""
+def _column_values(res: Result, s0: int = 0, s1: int | None = None) -> list[np.ndarray]:
+    """The columns of :func:`columns` for the samples ``s0`` to ``s1``, each a contiguous 1-D
+    array of one row per vehicle per sample (vehicle, role and mode as int32)."""
     rn, n = res.states.shape[:2]
-    rad = np.zeros((rn, n))
-    rad[:, 1:] = res.radius_error
-    parts = (np.repeat(res.times, n)[:, None], np.tile(np.arange(n), rn)[:, None],
-             (np.tile(np.arange(n), rn) > 0)[:, None], res.modes.reshape(-1, 1),
-             res.states.reshape(-1, 12), np.repeat(res.reference, n, axis=0),
-             rad.reshape(-1, 1), res.prediction_error.reshape(-1, 1),
-             res.lyapunov.reshape(-1, 1),
-             *((res.battery.reshape(-1, len(SAMPLE_NAMES)),) if _energy(res) else ()))
-    table = np.empty((rn * n, sum(p.shape[1] for p in parts)), order=order)
-    j = 0
-    for p in parts:
-        table[:, j:j + p.shape[1]] = p
-        j += p.shape[1]
+    s1 = rn if s1 is None else s1
+    k = s1 - s0
+    ids = np.tile(np.arange(n, dtype=np.int32), k)
+    rad = np.zeros((k, n))
+    rad[:, 1:] = res.radius_error[s0:s1]
+    states = res.states[s0:s1]
+    cols: list[np.ndarray] = [np.repeat(res.times[s0:s1], n), ids, (ids > 0).astype(np.int32),
+            res.modes[s0:s1].reshape(-1).astype(np.int32),
+            *(states[:, :, j].reshape(-1) for j in range(12)),
+            *(np.repeat(res.reference[s0:s1, a], n) for a in range(3)),
+            rad.reshape(-1), np.ascontiguousarray(res.prediction_error[s0:s1]).reshape(-1),
+            np.ascontiguousarray(res.lyapunov[s0:s1]).reshape(-1)]
+    if _energy(res):
+        bat = res.battery[s0:s1]
+        cols += [bat[:, :, j].reshape(-1) for j in range(len(SAMPLE_NAMES))]
+    return cols
+
+
+def _table(res: Result) -> np.ndarray:
+    """(samples x vehicles, 22 or 27) float table of the columns of :func:`columns`."""
+    cols = _column_values(res)
+    table = np.empty((len(cols[0]), len(cols)))
+    for j, c in enumerate(cols):
+        table[:, j] = c
     return table
 
 
@@ -84,14 +94,15 @@ def write_csv(res: Result, path: Path) -> None:
     write_table(path, columns(res), _table(res), kinds)
 
 
-PARQUET_ROWS = 1 << 20  # rows per row group: a few MB per column, read one group at a time
+PARQUET_ROWS = 1 << 20  # rows per row group (at most, whole samples): a few MB per column
 DICTIONARY = ("t", "vehicle", "role", "mode")  # the columns of few distinct values
 
 
 def write_parquet(res: Result, path: Path) -> None:
     """``timeseries.parquet``: the columns of :func:`columns`, vehicle, role and mode as
-    int32, the rest as float64, zstd-compressed; written one row group at a time, so the
-    Arrow copy of the table never holds more than :data:`PARQUET_ROWS` rows. Dictionary
+    int32, the rest as float64, zstd-compressed; written one row group of whole samples at
+    a time, each column handed to pyarrow as a NumPy array it takes without a copy, so no
+    more than :data:`PARQUET_ROWS` rows are ever copied out of the records. Dictionary
     encoding only where values repeat (:data:`DICTIONARY`): on the measured floats it made
     the file larger and the writing 2.6 times slower (docs/performance.md)."""
     import pyarrow as pa
@@ -100,12 +111,11 @@ def write_parquet(res: Result, path: Path) -> None:
     names = columns(res).split(",")
     ints = {"vehicle", "role", "mode"}
     schema = pa.schema([(c, pa.int32() if c in ints else pa.float64()) for c in names])
-    table = _table(res, order="F")
+    rn, n = res.states.shape[:2]
+    per_group = max(1, PARQUET_ROWS // max(n, 1))
     tmp = path.with_name(f".{path.name}.tmp")
     with pq.ParquetWriter(tmp, schema, compression="zstd", use_dictionary=list(DICTIONARY)) as w:
-        for a in range(0, max(len(table), 1), PARQUET_ROWS):
-            part = table[a:a + PARQUET_ROWS]
-            cols = [pa.array(part[:, i].astype(np.int32) if c in ints else part[:, i])
-                    for i, c in enumerate(names)]
+        for s0 in range(0, max(rn, 1), per_group):
+            cols = [pa.array(c) for c in _column_values(res, s0, min(s0 + per_group, rn))]
             w.write_table(pa.Table.from_arrays(cols, schema=schema))
     tmp.replace(path)
