@@ -56,6 +56,27 @@ def test_row_groups_are_the_whole_table(tmp_path: Path, monkeypatch) -> None:
         assert np.array_equal(got.column(c).to_numpy(), want[c]), c
 
 
+def test_energy_columns_are_the_records_and_pandas_is_not_imported(tmp_path: Path) -> None:
+    """With energy on, the five battery columns follow the others, bit for bit the records';
+    and writing the file does not import pandas (0.4 s that ``pyarrow.array`` would spend)."""
+    code = (
+        "import sys; from pathlib import Path; import numpy as np; import pyarrow.parquet as pq\n"
+        "from skyflock.metrics.timeseries import columns, records, write_parquet\n"
+        "from skyflock.scenarios import load; from skyflock.sim.runner import run\n"
+        "res = run(load('paper-fig3', ['energy.enabled=true', 'duration=1', 'followers=3']))\n"
+        f"write_parquet(res, Path({str(tmp_path / 'e.parquet')!r}))\n"
+        "print('pandas' in sys.modules)\n"
+        f"got, want = pq.read_table({str(tmp_path / 'e.parquet')!r}), records(res)\n"
+        "names = columns(res).split(',')\n"
+        "assert got.column_names == names and names[-5:] == ['battery_soc', 'energy_j',"
+        " 'power_w', 'battery_voltage', 'battery_current'], names\n"
+        "assert all(np.array_equal(got.column(c).to_numpy(), want[c]) for c in names)\n"
+    )
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600)
+    assert p.returncode == 0, p.stderr
+    assert p.stdout.split() == ["False"]
+
+
 def test_parquet_without_pyarrow_is_one_line_before_the_run(tmp_path: Path) -> None:
     """Where pyarrow cannot be imported the run is refused before it starts, naming the extra."""
     blocker = tmp_path / "site"

@@ -181,10 +181,11 @@ def _lowest_priority() -> None:
 
 def preload(plots: bool = True, arrow: bool = False) -> threading.Thread | None:
     """Import, in a thread started now, matplotlib for the figures (``plots``: about 0.5 s)
-    and pyarrow for a Parquet file (``arrow``: pyarrow's first array imports pandas where it
-    is installed, 0.35 s); None when neither is asked for. Called before a run, the imports
-    go on beside the compiled simulation, which releases the GIL, at the lowest priority;
-    the writers then find them done (mcap is imported where it is used)."""
+    and pyarrow's Parquet writer (``arrow``: 0.2 s; the writer hands it its columns without
+    ``pyarrow.array``, which would import pandas too); None when neither is asked for.
+    Called before a run, the imports go on beside the compiled simulation, which releases
+    the GIL, at the lowest priority; the writers then find them done (mcap is imported where
+    it is used)."""
     if not plots and not arrow:
         return None
 
@@ -196,9 +197,7 @@ def preload(plots: bool = True, arrow: bool = False) -> threading.Thread | None:
                 from .plots import figures  # noqa: F401  (imports matplotlib)
         if arrow:
             with contextlib.suppress(ImportError):
-                import pyarrow
-
-                pyarrow.array([0.0])
+                import pyarrow.parquet  # noqa: F401
 
     t = threading.Thread(target=imports, name="skyflock-preload", daemon=True)
     t.start()

@@ -16,6 +16,7 @@ extra): typed columns, compressed, read by pandas, polars, DuckDB and MATLAB's p
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -52,13 +53,14 @@ def _column_values(res: Result, s0: int = 0, s1: int | None = None) -> list[np.n
     states = res.states[s0:s1]
     cols: list[np.ndarray] = [np.repeat(res.times[s0:s1], n), ids, (ids > 0).astype(np.int32),
             res.modes[s0:s1].reshape(-1).astype(np.int32),
-            *(states[:, :, j].reshape(-1) for j in range(12)),
+            *(np.ascontiguousarray(states[:, :, j]).reshape(-1) for j in range(12)),
             *(np.repeat(res.reference[s0:s1, a], n) for a in range(3)),
             rad.reshape(-1), np.ascontiguousarray(res.prediction_error[s0:s1]).reshape(-1),
             np.ascontiguousarray(res.lyapunov[s0:s1]).reshape(-1)]
     if _energy(res):
         bat = res.battery[s0:s1]
-        cols += [bat[:, :, j].reshape(-1) for j in range(len(SAMPLE_NAMES))]
+        cols += [np.ascontiguousarray(bat[:, :, j]).reshape(-1)
+                 for j in range(len(SAMPLE_NAMES))]
     return cols
 
 
@@ -116,6 +118,13 @@ def write_parquet(res: Result, path: Path) -> None:
     tmp = path.with_name(f".{path.name}.tmp")
     with pq.ParquetWriter(tmp, schema, compression="zstd", use_dictionary=list(DICTIONARY)) as w:
         for s0 in range(0, max(rn, 1), per_group):
-            cols = [pa.array(c) for c in _column_values(res, s0, min(s0 + per_group, rn))]
+            cols = [_arrow(pa, c) for c in _column_values(res, s0, min(s0 + per_group, rn))]
             w.write_table(pa.Table.from_arrays(cols, schema=schema))
     tmp.replace(path)
+
+
+def _arrow(pa: Any, values: np.ndarray) -> Any:
+    """The Arrow array over ``values``' own memory (a contiguous float64 or int32 array).
+    ``pa.array`` would do the same but imports pandas first where it is installed (0.4 s)."""
+    kind = pa.int32() if values.dtype == np.int32 else pa.float64()
+    return pa.Array.from_buffers(kind, len(values), [None, pa.py_buffer(values)])
