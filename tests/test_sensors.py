@@ -165,19 +165,21 @@ def test_paper_fig3_flies_on_mocap_estimates() -> None:
 
 
 def test_sensors_off_flies_the_true_state() -> None:
-    """sensors.enabled = false: the controllers are handed the state itself, the estimate
-    is never written, no sensor noise is drawn, and the run's states are those of a scenario
-    without [sensors], bit for bit."""
+    """sensors.enabled = false: the controllers are handed the state itself, no estimate,
+    error sum or sensor noise stream is kept (their arrays have no rows), and the run's
+    states are those of a scenario without [sensors], bit for bit."""
     s = load("paper-fig3", ["sensors.enabled=false"])
     x = initial_state(s, build_trajectory(s.leader, s.trajectory_params))
     inner = InnerLoop(s, x)
-    rng0 = inner.buffers.sensor_rng.copy()
     assert inner.seen(x) is x
     inner.set_acceleration(x, np.tile([0.5, 0.0, 0.2], (x.shape[0], 1)))
     moved, _ = inner.run(x, 200)
     assert not np.array_equal(moved, x)
-    assert np.array_equal(inner.buffers.est, x) and not inner.buffers.est_err.any()
-    assert np.array_equal(inner.buffers.sensor_rng, rng0)
+    b = inner.buffers
+    assert [len(a) for a in (b.est, b.bias_hat, b.imu, b.sensor_bias, b.sensor_rng,
+                             b.est_err)] == [0] * 6
+    on = InnerLoop(load("paper-fig3", ["sensors.enabled=true"]), x).buffers
+    assert len(on.est) == len(on.est_err) == len(on.sensor_rng) == x.shape[0]
     a = simulate(load("paper-fig3", ["duration=2"]))
     b = simulate(load("paper-fig3", ["duration=2", "sensors.enabled=false"]))
     assert np.array_equal(a.states, b.states)

@@ -109,7 +109,7 @@ def _outer_buffers(s: Scenario) -> OuterBuffers:
         a_des=np.zeros((n, 3)), modes=modes, yaw=np.full(n, math.radians(s.leader.yaw_deg)),
         lost=np.zeros(nf, dtype=bool), hold=f3.copy(), leader=np.zeros(10), lp=f3.copy(),
         lv=f3.copy(), la=f3.copy(), age=np.zeros(nf), rep=f3.copy(), fpos=f3.copy(),
-        fstate=np.zeros((nf, 6)), near=sb.near, near_count=sb.count, rows=sb.rows,
+        fstate=np.zeros((len(sb.count), 6)), near=sb.near, near_count=sb.count, rows=sb.rows,
         safety=sb.stats,
         cells=grid.cells, heads=grid.heads, nxt=grid.nxt,
         step=np.zeros(4, dtype=np.int64), totals=totals,

@@ -126,7 +126,10 @@ class InnerParams(NamedTuple):
 
 
 class InnerBuffers(NamedTuple):
-    """The swarm's physics-rate state and commands (arrays updated in place)."""
+    """The swarm's physics-rate state and commands (arrays updated in place). The state of a
+    feature that is off has no rows (:func:`inner_buffers`): gust, rng (no turbulence);
+    motor, fault_step, fault_eff (no lag, no fault); est to est_err (no sensors); pid (another
+    rate law); battery (energy off)."""
 
     state: Array  # (N, 12) see dynamics.quadrotor
     inertia: Array  # (N, 3) true inertia [kg m^2]
@@ -187,32 +190,44 @@ def inner_params(s: Scenario) -> InnerParams:
     )
 
 
+def _rows_on(s: Scenario, n: int) -> tuple[int, int, int, int, int]:
+    """The rows each feature's per-vehicle state needs: n where it is on, else 0 (a feature
+    that is off keeps none; its arrays are empty and never read). (gusts, motors, sensors,
+    PID, energy)."""
+    dt = 1.0 / s.physics.rate
+    motors = motor_model(s.motors, s.faults.motor, dt)
+    return tuple(n if on else 0 for on in (  # type: ignore[return-value]
+        s.wind.turbulent, motors.lag > 0.0 or motors.faulty, s.sensors.enabled,
+        s.control.rate_controller == "pid", s.energy.enabled))
+
+
 def inner_buffers(s: Scenario, state: Array, first_id: int = 0) -> InnerBuffers:
     """Buffers for the swarm ``state`` (N, 12) at hover thrust and its current attitude; its
-    rows are the vehicles ``first_id``, ``first_id + 1``, ... (their gusts and faults)."""
+    rows are the vehicles ``first_id``, ``first_id + 1``, ... (their gusts and faults). The
+    state of a feature that is off (gusts, motor lag and faults, sensors, the PID, energy)
+    has no rows."""
     n = state.shape[0]
     z = np.zeros((n, 3))
-    dt = 1.0 / s.physics.rate
     ids = np.arange(first_id, first_id + n, dtype=np.int64)
+    ng, nm, ns, npid, ne = _rows_on(s, n)
     # each vehicle's streams (NumPy's SeedSequence, 10-20 us a vehicle: 4.5 s for 100,000),
     # drawn only for what uses them
-    unused = np.zeros(n, dtype=np.uint64)
-    rng = rng_states(s.wind.seed, ids) if s.wind.turbulent else unused
-    fault_step, fault_eff = fault_table(s.faults.motor, ids, dt)
-    srng = sensor_rng(s.sensors.seed, ids) if s.sensors.enabled else unused.copy()
+    rng = rng_states(s.wind.seed, ids) if ng else np.zeros(0, dtype=np.uint64)
+    fault_step, fault_eff = fault_table(s.faults.motor, ids[:nm], 1.0 / s.physics.rate)
+    srng = sensor_rng(s.sensors.seed, ids) if ns else np.zeros(0, dtype=np.uint64)
     return InnerBuffers(
         state=np.array(state, dtype=float), inertia=np.tile(
             s.vehicle.inertia * (1.0 + s.uncertainty.inertia), (n, 1)),
         thrust=np.full(n, s.vehicle.hover_thrust), euler_des=np.array(state[:, EULER]),
-        ctrl=initial_state(state[:, RATES]), pid=pid_initial_state(state[:, RATES]),
+        ctrl=initial_state(state[:, RATES]), pid=pid_initial_state(state[:npid, RATES]),
         applied=z.copy(), sigma_prev=z.copy(),
         flags=np.zeros(3, dtype=np.int64), first_x_tilde=z.copy(), first_theta=z.copy(),
         first_sigma_hat=z.copy(), first_sigma=z.copy(), gust=initial_gusts(s.wind, rng),
-        rng=rng, motor=np.full((n, 4), s.vehicle.hover_thrust / 4.0), fault_step=fault_step,
+        rng=rng, motor=np.full((nm, 4), s.vehicle.hover_thrust / 4.0), fault_step=fault_step,
         fault_eff=fault_eff, clock=np.zeros(1, dtype=np.int64),
-        est=np.array(state, dtype=float), bias_hat=z.copy(), imu=np.zeros((n, IMU_STATES)),
-        sensor_bias=initial_biases(s.sensors, srng), sensor_rng=srng, est_err=np.zeros((n, 4)),
-        battery=battery_rows(s.battery, n),
+        est=np.array(state[:ns], dtype=float), bias_hat=np.zeros((ns, 3)),
+        imu=np.zeros((ns, IMU_STATES)), sensor_bias=initial_biases(s.sensors, srng),
+        sensor_rng=srng, est_err=np.zeros((ns, 4)), battery=battery_rows(s.battery, ne),
     )
 
 
@@ -289,13 +304,13 @@ def _first_terms(l1, x_tilde, first_xt, first_th, first_sh, v):
 
 
 @njit(cache=True, inline="always")
-def _sense_correct(p, x, rng, est, bias_hat, err, v, clock):
+def _sense_correct(p, x, rng, est, bias_hat, est_err, v, clock):
     """After the step to physics step ``clock``: vehicle v's source reads its state ``x``
-    if a sample is due, its estimate is corrected, and the error sums ``err`` grow."""
+    if a sample is due, its estimate is corrected, and its error sums ``est_err[v]`` grow."""
     if clock % p.sensors.source_div == 0:
         pos, vel, att = source_sample(p.sensors, x, rng, v)
         estimate_correct(p.estimator, est, bias_hat, v, pos, vel, att)
-    e, sp, sv, sa = est[v], 0.0, 0.0, 0.0
+    e, err, sp, sv, sa = est[v], est_err[v], 0.0, 0.0, 0.0
     for a in range(3):
         dp, dv = e[a] - x[a], e[3 + a] - x[3 + a]
         da = (e[6 + a] - x[6 + a] + math.pi) % (2.0 * math.pi) - math.pi
@@ -356,7 +371,7 @@ def vehicles_steps(p, b, rate_user, vehicles, n_steps, advance_last, start, out)
         # and with threads those counts are atomic operations on one cache line both cores
         # write (measured as slow as one thread)
         x[:] = state[v]
-        err, stopped[v] = est_err[v], n_steps
+        stopped[v] = n_steps
         pe_max = sig_max = sig_rate_max = 0.0
         seen = est[v] if sensing else x  # what the controllers know of the state
         for step in range(n_steps):
@@ -412,7 +427,7 @@ def vehicles_steps(p, b, rate_user, vehicles, n_steps, advance_last, start, out)
                     estimate_predict(p.estimator, est, bias_hat, imu, v)
                 rk4_step(x, tx, k1, thr, torque, om, iv, wind, p.quad, p.dt, work)
                 if sensing:
-                    _sense_correct(p, x, srng, est, bias_hat, err, v, clock + step + 1)
+                    _sense_correct(p, x, srng, est, bias_hat, est_err, v, clock + step + 1)
         state[v] = x
         diags[v, 0], diags[v, 1], diags[v, 2] = pe_max, sig_max, sig_rate_max
 
