@@ -51,12 +51,13 @@ def _column_values(res: Result, s0: int = 0, s1: int | None = None) -> list[np.n
     rad = np.zeros((k, n))
     rad[:, 1:] = res.radius_error[s0:s1]
     states = res.states[s0:s1]
-    cols: list[np.ndarray] = [np.repeat(res.times[s0:s1], n), ids, (ids > 0).astype(np.int32),
-            res.modes[s0:s1].reshape(-1).astype(np.int32),
-            *(np.ascontiguousarray(states[:, :, j]).reshape(-1) for j in range(12)),
-            *(np.repeat(res.reference[s0:s1, a], n) for a in range(3)),
-            rad.reshape(-1), np.ascontiguousarray(res.prediction_error[s0:s1]).reshape(-1),
-            np.ascontiguousarray(res.lyapunov[s0:s1]).reshape(-1)]
+    cols: list[np.ndarray] = [
+        np.repeat(res.times[s0:s1], n), ids, (ids > 0).astype(np.int32),
+        res.modes[s0:s1].reshape(-1).astype(np.int32),
+        *(np.ascontiguousarray(states[:, :, j]).reshape(-1) for j in range(12)),
+        *(np.repeat(res.reference[s0:s1, a], n) for a in range(3)),
+        rad.reshape(-1), np.ascontiguousarray(res.prediction_error[s0:s1]).reshape(-1),
+        np.ascontiguousarray(res.lyapunov[s0:s1]).reshape(-1)]
     if _energy(res):
         bat = res.battery[s0:s1]
         cols += [np.ascontiguousarray(bat[:, :, j]).reshape(-1)

@@ -183,22 +183,26 @@ def inner_params(s: Scenario) -> InnerParams:
         use_l1=s.control.rate_controller == "l1",
         disturbance=tuple(float(t) for t in s.uncertainty.torque), dt=dt,  # type: ignore[arg-type]
         wind=wind_model(s.wind, s.ground.height), motors=motors,
-        motors_on=motors.lag > 0.0 or motors.faulty,
+        motors_on=_motors_on(motors),
         sensors=sensor_model(s.sensors, s.physics.rate, q.gravity),
         estimator=estimator_gains(s.sensors, s.physics.rate, q.gravity),
         energy=energy_model(s.energy), battery=battery_model(s.battery),
     )
 
 
+def _motors_on(m: MotorModel) -> bool:
+    """A lag or a fault: the motors' forces differ from the commands."""
+    return m.lag > 0.0 or m.faulty
+
+
 def _rows_on(s: Scenario, n: int) -> tuple[int, int, int, int, int]:
     """The rows each feature's per-vehicle state needs: n where it is on, else 0 (a feature
     that is off keeps none; its arrays are empty and never read). (gusts, motors, sensors,
     PID, energy)."""
-    dt = 1.0 / s.physics.rate
-    motors = motor_model(s.motors, s.faults.motor, dt)
-    return tuple(n if on else 0 for on in (  # type: ignore[return-value]
-        s.wind.turbulent, motors.lag > 0.0 or motors.faulty, s.sensors.enabled,
-        s.control.rate_controller == "pid", s.energy.enabled))
+    motors = motor_model(s.motors, s.faults.motor, 1.0 / s.physics.rate)
+    ng, nm = (n if s.wind.turbulent else 0), (n if _motors_on(motors) else 0)
+    ns, ne = (n if s.sensors.enabled else 0), (n if s.energy.enabled else 0)
+    return ng, nm, ns, (n if s.control.rate_controller == "pid" else 0), ne
 
 
 def inner_buffers(s: Scenario, state: Array, first_id: int = 0) -> InnerBuffers:
