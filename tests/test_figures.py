@@ -11,7 +11,8 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from skyflock.plots.figures import DPI, drawn, title, write_all
+from skyflock.plots.figures import drawn, title, write_all
+from skyflock.plots.png import DPI
 from skyflock.scenarios import load
 from skyflock.sim.runner import run
 
@@ -111,3 +112,62 @@ def test_100000_followers_in_seconds(tmp_path: Path) -> None:
     assert [p.name for p in files] == ["trajectories.png", "formation.png", "l1.png"]
     assert all(p.stat().st_size > 10_000 for p in files)
     assert took < 60.0, f"{took:.1f} s"
+
+
+def _tick_labels(lo: float, hi: float) -> list[str]:
+    """The y tick labels a :func:`_log_y` axis draws for data from ``lo`` to ``hi``."""
+    import matplotlib.pyplot as plt
+
+    from skyflock.plots.figures import _log_y
+
+    fig, ax = plt.subplots()
+    _log_y(ax)
+    ax.plot([0.0, 1.0], [lo, hi])
+    fig.canvas.draw()
+    labels = [t.get_text() for t in ax.get_yticklabels(minor=False)
+              + ax.get_yticklabels(minor=True) if t.get_text()]
+    plt.close(fig)
+    return labels
+
+
+def test_log_axes_are_labelled_in_plain_text_superscripts() -> None:
+    """Decades as 10 with superscript digits, and within one decade the minor ticks as
+    coefficient x power: no mathtext ($...$) in any label."""
+    wide = _tick_labels(1e-12, 1.0)
+    assert "10\u207b\u00b9\u00b2" in wide and "10\u207b\u2076" in wide and "10\u2070" in wide
+    narrow = _tick_labels(2.1e-3, 4.9e-3)
+    assert "3\u00d710\u207b\u00b3" in narrow and "4\u00d710\u207b\u00b3" in narrow
+    assert not any("$" in s for s in wide + narrow)
+
+
+def test_each_text_is_measured_once(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A figure is laid out at its PNG's resolution, so the layout's text sizes are the ones
+    the PNG is drawn with: drawing the PNG measures no text its layout measured (a layout at
+    another resolution had every text measured again)."""
+    from matplotlib.backends.backend_agg import RendererAgg
+    from matplotlib.figure import Figure
+
+    measure, layout, savefig = (RendererAgg.get_text_width_height_descent,
+                                Figure.tight_layout, Figure.savefig)
+    texts: list[dict[str, set[tuple[str, int]]]] = []  # per figure: phase -> texts measured
+
+    def counted(self, s, prop, ismath):
+        texts[-1]["phase"].add((s, hash(prop)))
+        return measure(self, s, prop, ismath)
+
+    def phase(name, fn):
+        def run(self, *a, **k):
+            if name == "layout":
+                texts.append({"layout": set(), "png": set()})
+            texts[-1]["phase"] = texts[-1][name]
+            return fn(self, *a, **k)
+        return run
+
+    monkeypatch.setattr(RendererAgg, "get_text_width_height_descent", counted)
+    monkeypatch.setattr(Figure, "tight_layout", phase("layout", layout))
+    monkeypatch.setattr(Figure, "savefig", phase("png", savefig))
+    figures(tmp_path, "paper-fig3", ["duration=1", "followers=12", "formation.radius=5",
+                                     "initial.radius=9"])
+    assert len(texts) == 3 and all(len(f["layout"]) > 10 for f in texts)
+    assert all(not f["layout"] & f["png"] for f in texts), [len(f["layout"] & f["png"])
+                                                            for f in texts]

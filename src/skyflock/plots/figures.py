@@ -22,14 +22,15 @@ matplotlib.use("Agg")  # before pyplot is imported: the backend is chosen once
 import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.collections import LineCollection
+from matplotlib.ticker import LogFormatter
 from numpy.typing import NDArray
 
 from ..dynamics import POS
 from ..formation.potentials import formation_gains, wedge_slot
 from ..sim.result import Result
 from . import links
+from .png import save as _save
 
-DPI = 120
 MANY = 9  # followers with a colour and a legend entry each (tab10 without the leader's red)
 SAMPLE = 200  # follower paths drawn at most, ids evenly spaced
 SERIES = 24  # sampled follower curves over the envelope of a time-series panel
@@ -39,12 +40,28 @@ FOLLOWER_COLOURS = ("C0", "C1", "C2", "C4", "C5", "C6", "C7", "C8", "C9")
 LEADER = "C3"
 
 
-def _save(fig, path: Path, about: str = "") -> Path:
-    """Write ``fig`` as a PNG (``about``, e.g. its title, in the PNG's Title text) and close it."""
-    fig.tight_layout()
-    fig.savefig(path, dpi=DPI, metadata={"Title": about} if about else None)
-    plt.close(fig)
-    return path
+SUPERSCRIPT = str.maketrans("-0123456789", "\u207b\u2070\u00b9\u00b2\u00b3\u2074\u2075"
+                                           "\u2076\u2077\u2078\u2079")
+
+
+class PowerOfTen(LogFormatter):
+    """Log-axis tick labels as plain text with superscript digits (10 to the -3, 2 times it).
+    matplotlib's default writes them as mathtext, whose parser costs about 0.1 s in each
+    process and each new label a few ms more; which ticks get a label is matplotlib's
+    (LogFormatter's) choice."""
+
+    def _num_to_string(self, x: float, vmin: float, vmax: float) -> str:
+        exponent = math.floor(math.log10(x) + 1e-9)
+        coeff = x / 10.0**exponent
+        power = "10" + str(exponent).translate(SUPERSCRIPT)
+        return power if abs(coeff - 1.0) < 1e-6 else f"{coeff:.3g}\u00d7{power}"
+
+
+def _log_y(ax) -> None:
+    """A log y axis labelled by :class:`PowerOfTen`."""
+    ax.set_yscale("log")
+    ax.yaxis.set_major_formatter(PowerOfTen())
+    ax.yaxis.set_minor_formatter(PowerOfTen(labelOnlyBase=False))
 
 
 def title(name: str, what: str, overrides: Sequence[str] = (), width: int = 80) -> str:
@@ -217,7 +234,7 @@ def series(ax, t: NDArray[np.float64], y: NDArray[np.float64], first: int = 1,
     k = _stride(len(t))
     t, y = t[::k], y[::k]
     if log:
-        ax.set_yscale("log")
+        _log_y(ax)
     if f <= MANY:
         for c, colour in zip(range(f), _colours(np.arange(f), f), strict=True):
             ax.plot(t, y[:, c], lw=1, color=colour, label=f"follower {c + first}")
@@ -260,7 +277,8 @@ def l1_analysis(res: Result, path: Path, overrides: Sequence[str] = ()) -> Path:
     floor = 1e-12
     for ax, y in ((a1, res.prediction_error), (a2, res.lyapunov)):
         y = np.maximum(y, floor)
-        ax.semilogy(res.times, y[:, 0], color=LEADER, lw=1.1, label="leader", zorder=4)
+        _log_y(ax)
+        ax.plot(res.times, y[:, 0], color=LEADER, lw=1.1, label="leader", zorder=4)
         series(ax, res.times, y[:, 1:], log=True)
         ax.grid(alpha=0.3, which="both")
     if res.analysis is not None:
@@ -318,14 +336,15 @@ def _differences(ax, runs: dict[str, Result]) -> None:
     """|p_run - p_first| of the leader (solid) and the largest over the followers (dashed)."""
     (first, base), *others = runs.items()
     floor = 1e-9
+    _log_y(ax)
     for i, (label, r) in enumerate(others):
         k = min(len(base.times), len(r.times))
         d = np.linalg.norm(r.states[:k, :, POS] - base.states[:k, :, POS], axis=2)
         colour = f"C{i + 1}"
-        ax.semilogy(r.times[:k], np.maximum(d[:, 0], floor), color=colour, lw=1.3,
+        ax.plot(r.times[:k], np.maximum(d[:, 0], floor), color=colour, lw=1.3,
                     label=f"{label}: leader")
         if d.shape[1] > 1:
-            ax.semilogy(r.times[:k], np.maximum(d[:, 1:].max(axis=1), floor), color=colour,
+            ax.plot(r.times[:k], np.maximum(d[:, 1:].max(axis=1), floor), color=colour,
                         ls="--", lw=1.0, label=f"{label}: farthest follower")
     ax.set_ylabel("distance [m] (floor 1e-9)")
     ax.set_xlabel("t [s]")

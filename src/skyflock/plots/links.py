@@ -13,8 +13,8 @@ import numpy as np
 
 from ..control.modes import Mode
 from ..sim.result import Result
+from .png import save
 
-DPI = 120
 MOST_LINES = 12  # followers drawn one line each; above that, the median and the envelope
 
 
@@ -33,10 +33,7 @@ def links(res: Result, path: Path) -> Path:
     _deliveries(a2, res.comm.get("links", {}))
     s = res.scenario
     fig.suptitle(f"{s.name}: DDS links ({s.dds.qos})")
-    fig.tight_layout()
-    fig.savefig(path, dpi=DPI)
-    plt.close(fig)
-    return path
+    return save(fig, path)
 
 
 def _ages(ax, res: Result) -> None:
