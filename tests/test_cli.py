@@ -28,6 +28,22 @@ def test_version() -> None:
     assert p.returncode == 0 and p.stdout.strip() == f"skyflock {__version__}"
 
 
+@pytest.mark.parametrize(("given", "seen"), [(None, "PASSIVE"), ("ACTIVE", "ACTIVE")])
+def test_the_command_lets_openmp_threads_sleep(given: str | None, seen: str) -> None:
+    """The skyflock command's process sets OMP_WAIT_POLICY=PASSIVE for Numba's threads,
+    unless the environment already sets it."""
+    env = {k: v for k, v in os.environ.items() if k != "OMP_WAIT_POLICY"}
+    if given:
+        env["OMP_WAIT_POLICY"] = given
+    code = ("import os, sys; sys.argv = ['skyflock', '--version']\n"
+            "from skyflock.cli import entry\n"
+            "try:\n    entry()\nexcept SystemExit:\n    print(os.environ['OMP_WAIT_POLICY'])")
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env,
+                       timeout=120, check=False)
+    assert p.returncode == 0, p.stderr
+    assert p.stdout.splitlines() == [f"skyflock {__version__}", seen]
+
+
 def test_scenarios_lists_paper_figures() -> None:
     """'skyflock scenarios' names every paper scenario with a description."""
     p = cli("scenarios")

@@ -121,7 +121,13 @@ def _other(args: argparse.Namespace) -> int:
 
 
 def entry() -> None:
-    """Console-script entry: like main(), but a closed pipe (| head) is not an error."""
+    """Console-script entry: like main(), but a closed pipe (| head) is not an error.
+
+    In the command's own process, Numba's OpenMP threads wait for the next parallel loop
+    asleep (``OMP_WAIT_POLICY=PASSIVE``, unless it is set): GNU OpenMP's default spins for
+    a while first, which holds a core through every serial part of a tick that the run's
+    other threads (the imports beside it) and other processes could use (docs/performance.md)."""
+    os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
     try:
         code = main()
         sys.stdout.flush()
