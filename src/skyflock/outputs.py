@@ -199,13 +199,9 @@ def preload(plots: bool = True, arrow: bool = False) -> threading.Thread | None:
             with contextlib.suppress(ImportError):
                 import pyarrow.parquet  # noqa: F401
 
-    global _preloading
-    t = _preloading = threading.Thread(target=imports, name="skyflock-preload", daemon=True)
+    t = threading.Thread(target=imports, name="skyflock-preload", daemon=True)
     t.start()
     return t
-
-
-_preloading: threading.Thread | None = None  # the last preload's thread (joined before a fork)
 
 
 def write_outputs(res: Result, out: str | Path, plots: bool = True,
@@ -215,25 +211,17 @@ def write_outputs(res: Result, out: str | Path, plots: bool = True,
     figures, in the folder ``out``. ``overrides``, the command line's ``--set`` values, are
     recorded in metrics.json (``overrides``) and shown in the figures' titles.
 
-    The time series and run.mcap are written in two threads while the figures are drawn: in
-    a forked process where one can be made (:mod:`.plots.aside`: matplotlib holds the GIL),
-    else in this thread (the compiled CSV writer, pyarrow and zstd release the GIL). Every
-    output is finished before an error of one is raised, the figures' first
-    (docs/performance.md)."""
+    The time series and run.mcap are written in two threads while this one draws the
+    figures: the compiled CSV writer, pyarrow and zstd release the GIL, so where a core is
+    free they are written beside the figures (docs/performance.md)."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     metrics = summarize(res)
     metrics["overrides"] = list(overrides)
     write_json(out / "metrics.json", metrics)
-    writers = _file_writers(res)
-    figures = _figures_aside(res, out, overrides) if plots and writers else None
     with ThreadPoolExecutor(max_workers=2, thread_name_prefix="skyflock-outputs") as pool:
-        try:
-            files = [pool.submit(write, res, out / name) for write, name in writers]
-        finally:
-            if figures is not None:
-                figures()  # waits for the child (also when a writer could not start)
-        if figures is None and plots:
+        files = [pool.submit(write, res, out / name) for write, name in _file_writers(res)]
+        if plots:
             # matplotlib is imported only when figures are asked for
             from .plots.figures import write_all
 
@@ -241,17 +229,6 @@ def write_outputs(res: Result, out: str | Path, plots: bool = True,
         for f in files:
             f.result()  # raises what the writer raised
     return metrics
-
-
-def _figures_aside(res: Result, out: Path, overrides: Sequence[str]) -> Callable[[], Any] | None:
-    """The figures started in a forked process (None where there is none), once the preload
-    thread's imports are done: a fork copies no thread, and a module it was importing would
-    stay half imported in the child."""
-    from .plots.aside import draw_aside
-
-    if _preloading is not None:
-        _preloading.join()
-    return draw_aside(res, out, overrides)
 
 
 def _file_writers(res: Result) -> list[tuple[Callable[[Result, Path], None], str]]:
