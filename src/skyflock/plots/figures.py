@@ -224,17 +224,15 @@ def _cube(ax, pts: NDArray[np.float64], radius: float) -> None:
     ax.set_box_aspect((1.0, 1.0, 1.0))
 
 
-def series(ax, t: NDArray[np.float64], y: NDArray[np.float64], first: int = 1,
-           log: bool = False) -> None:
+def series(ax, t: NDArray[np.float64], y: NDArray[np.float64], first: int = 1) -> None:
     """One curve per follower column of ``y`` (R, F) with a legend entry each (F <= MANY),
-    or its min/median/max envelope over all columns with a few sampled curves over it."""
+    or its min/median/max envelope over all columns with a few sampled curves over it (on
+    the axis's own scale: :func:`_log_y` first for a log one)."""
     f = y.shape[1]
     if f == 0:
         return
     k = _stride(len(t))
     t, y = t[::k], y[::k]
-    if log:
-        _log_y(ax)
     if f <= MANY:
         for c, colour in zip(range(f), _colours(np.arange(f), f), strict=True):
             ax.plot(t, y[:, c], lw=1, color=colour, label=f"follower {c + first}")
@@ -279,7 +277,7 @@ def l1_analysis(res: Result, path: Path, overrides: Sequence[str] = ()) -> Path:
         y = np.maximum(y, floor)
         _log_y(ax)
         ax.plot(res.times, y[:, 0], color=LEADER, lw=1.1, label="leader", zorder=4)
-        series(ax, res.times, y[:, 1:], log=True)
+        series(ax, res.times, y[:, 1:])
         ax.grid(alpha=0.3, which="both")
     if res.analysis is not None:
         a1.axhline(res.analysis.prediction_error_bound, color="k", ls="--", lw=1,
@@ -342,10 +340,10 @@ def _differences(ax, runs: dict[str, Result]) -> None:
         d = np.linalg.norm(r.states[:k, :, POS] - base.states[:k, :, POS], axis=2)
         colour = f"C{i + 1}"
         ax.plot(r.times[:k], np.maximum(d[:, 0], floor), color=colour, lw=1.3,
-                    label=f"{label}: leader")
+                label=f"{label}: leader")
         if d.shape[1] > 1:
             ax.plot(r.times[:k], np.maximum(d[:, 1:].max(axis=1), floor), color=colour,
-                        ls="--", lw=1.0, label=f"{label}: farthest follower")
+                    ls="--", lw=1.0, label=f"{label}: farthest follower")
     ax.set_ylabel("distance [m] (floor 1e-9)")
     ax.set_xlabel("t [s]")
     ax.set_title(f"difference from the first run ({first}): position at the same time",
