@@ -74,13 +74,17 @@ ros2-setup:
 PARALLEL := -m 'parallel and not serial'
 SERIAL   := -m 'not parallel or serial'
 
-# The first run compiles the built-in loops into Numba's cache (about 1.5 min on two cores): that
-# run is started first, beside the linters and the installs, instead of inside the first test.
+# The first run compiles the built-in loops into Numba's cache (about 2 min on two cores), the
+# first launch the agents' kernels (1.3 min more): both are started first, side by side and
+# beside the linters and the installs, instead of inside the first test that needs them.
 test: setup
 	@$(BIN)/skyflock run paper-fig3 --set duration=0.1 --no-plots --out $(VENV)/warm-up \
 		>$(VENV)/warm-up.log 2>&1 & warm=$$!; \
+	$(BIN)/skyflock compile paper-fig6 --only agents >$(VENV)/warm-agents.log 2>&1 & agents=$$!; \
 	$(MAKE) --no-print-directory lint interop-deps netlab-deps ros2-setup; rc=$$?; \
-	wait $$warm || echo "test: the warm-up run failed (see $(VENV)/warm-up.log)"; exit $$rc
+	wait $$warm || echo "test: the warm-up run failed (see $(VENV)/warm-up.log)"; \
+	wait $$agents || echo "test: compiling the agents' kernels failed (see $(VENV)/warm-agents.log)"; \
+	exit $$rc
 	$(BIN)/python -m pytest $(PARALLEL) -n 2 --dist worksteal $(PYTEST_ARGS)
 	$(BIN)/python -m pytest $(SERIAL) $(PYTEST_ARGS)
 	$(MAKE) --no-print-directory test-secure

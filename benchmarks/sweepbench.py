@@ -6,14 +6,13 @@ tables; no figures) with 1 worker and with 2, on the local process pool and on a
 LocalCluster, each in a fresh interpreter that has done what any process does once before
 its first sweep (:func:`_ready`: the imports, Numba's compiler set up). Efficiency = T(1) /
 (2 T(2)); the row's ratio is the speed-up T(1) / T(2), so 85 % efficiency is a ratio of 1.7.
-Each wall time is the best of ``REPEATS``, 1 and 2 workers measured in turn. A third row
-runs the local engine on the same grid with 300 s runs (ten times the work per run, the same
-start-up). The raw numbers also give
-the pace from the first finished run to the last (workers started, code loaded) and the
-efficiency of that pace, the same efficiency of the whole processes (start to exit, the
-interpreter and imports included), and what the machine gave two plain CPU-bound processes
-against one (:func:`machine_efficiency`) before and after: on cores that other jobs share,
-that is the ceiling.
+Each wall time is the best of ``REPEATS`` (``--quick``: one), 1 and 2 workers measured in
+turn. A third row runs the local engine on the same grid with 300 s runs (ten times the work
+per run, the same start-up). The raw numbers also give the pace from the first finished run
+to the last (workers started, code loaded) and the efficiency of that pace, the same
+efficiency of the whole processes (start to exit, the interpreter and imports included), and
+what the machine gave two plain CPU-bound processes against one (:func:`machine_efficiency`)
+before and after: on cores that other jobs share, that is the ceiling.
 """
 
 from __future__ import annotations
@@ -138,7 +137,7 @@ def _row(name: str, engine: str, quick: bool, duration: float | None) -> tuple[R
     best = {1: (float("inf"), float("nan"), float("nan")), 2: (float("inf"), 0.0, 0.0)}
     # 1 and 2 workers in turn: this machine's pace drifts over tens of seconds, and in turn
     # neither count gets only the slow stretch
-    for _ in range(1 if duration is not None and duration >= LONG else REPEATS):
+    for _ in range(1 if quick or (duration is not None and duration >= LONG) else REPEATS):
         for workers in (1, 2):
             best[workers] = min(best[workers], sweep_wall(engine, workers, quick, duration, 1))
     (t1, pace1, p1), (t2, pace2, p2) = best[1], best[2]

@@ -150,6 +150,38 @@ def test_unknown_scenario_name_lists_builtins() -> None:
     assert p.returncode == 2 and "built-in: " in p.stderr and "paper-fig3" in p.stderr
 
 
+@pytest.mark.parametrize(("only", "scenario", "what", "marker"), [
+    ("run", "paper-fig3", "the run's loop", "warm-builtin"),
+    ("agents", "paper-fig6", "the agents' kernels", "warm-agents"),
+])
+def test_compile_leaves_the_kernels_in_the_runs_cache(only: str, scenario: str, what: str,
+                                                      marker: str) -> None:
+    """'skyflock compile SCENARIO --only PART' says what it made ready, in the cache folder
+    every run of this version loads from, and leaves that folder's mark of a finished pass
+    (the mark that lets processes started together load side by side)."""
+    from skyflock.jit import CACHE_DIR
+
+    p = cli("compile", scenario, "--only", only, "--set", "followers=2")
+    assert p.returncode == 0, p.stderr
+    ready, cache = p.stdout.splitlines()
+    assert ready.startswith(f"{what} of {scenario}: ready in ") and ready.endswith(" s")
+    assert cache == f"cache: {CACHE_DIR}"
+    assert (CACHE_DIR / marker).exists()
+
+
+@pytest.mark.parametrize(("args", "fragment"), [
+    (["paper-fig99"], "scenario: unknown name 'paper-fig99'"),
+    (["paper-fig3", "--set", "followers=-1"], "followers"),
+    (["paper-fig3", "--only", "figures"], "--only: invalid choice: 'figures'"),
+])
+def test_compile_refuses_bad_input_in_one_line(args: list[str], fragment: str) -> None:
+    """A bad scenario, override or part is one line on stderr, exit 2, before compiling."""
+    p = cli("compile", *args)
+    assert p.returncode == 2 and p.stdout == ""
+    assert len(p.stderr.strip().splitlines()) == 1, p.stderr
+    assert fragment in p.stderr and "Traceback" not in p.stderr
+
+
 def test_progress_bar_absent_without_terminal(tmp_path: Path) -> None:
     """When stderr is not a terminal no progress bar is drawn."""
     p = cli("run", "paper-fig3", "--out", str(tmp_path / "o"), "--no-plots", "--set", "duration=60")

@@ -97,15 +97,17 @@ def compiling_once(what: str = "agents") -> Iterator[None]:
     """Processes started together compile the cache of ``what`` one at a time: the first
     compiles, the others wait and load what it wrote, instead of each compiling the same
     functions at once (three agents on two cores: each three times slower). Once one
-    process has been through (a
-    ``warm-<what>`` file in the cache folder), the others load side by side without waiting."""
+    process has been through (a ``warm-<what>`` file in the cache folder), the others load
+    side by side without waiting. Each ``what`` has a lock of its own: a run's loop and the
+    agents' kernels compile side by side (on two cores both in 2 min, against 3.2 min one
+    after the other: ``skyflock compile``)."""
     done = CACHE_DIR / f"warm-{what}"
     if fcntl is None or not HAVE_NUMBA or done.exists():
         yield
         return
     try:
         CACHE_DIR.mkdir(parents=True, exist_ok=True)
-        lock = open(CACHE_DIR / "compile.lock", "a")  # noqa: SIM115 (closed below)
+        lock = open(CACHE_DIR / f"compile-{what}.lock", "a")  # noqa: SIM115 (closed below)
     except OSError:  # a read-only cache: Numba compiles in memory, each process for itself
         yield
         return

@@ -16,8 +16,10 @@ from .runs import launch_command, run_command
 from .tools import (
     ANIMATE_FLAG_HELP,
     add_animate_parser,
+    add_compile_parser,
     add_pki_parser,
     animate_command,
+    compile_command,
     pki_command,
     scenarios_command,
 )
@@ -40,6 +42,7 @@ def build_parser() -> argparse.ArgumentParser:
                    "30 s), so even a killed run leaves them")
     r.add_argument("--animate", action="store_true", help=ANIMATE_FLAG_HELP)
     sub.add_parser("scenarios", help="list the built-in scenarios")
+    add_compile_parser(sub)
     add_pki_parser(sub)
     a = sub.add_parser("agent", help="fly one vehicle in real time in this process (over DDS)")
     a.add_argument("scenario")
@@ -116,6 +119,8 @@ def _other(args: argparse.Namespace) -> int:
         return monitor_command(args)
     if args.command == "animate":
         return animate_command(args)
+    if args.command == "compile":
+        return compile_command(args)
     build_parser().print_help()
     return EXIT_USAGE
 

@@ -1,8 +1,10 @@
-"""``skyflock scenarios``, ``animate`` and ``pki``, and the ``--animate`` flag of runs."""
+"""``skyflock scenarios``, ``compile``, ``animate`` and ``pki``, and the ``--animate`` flag of
+runs."""
 
 from __future__ import annotations
 
 import argparse
+import time
 from pathlib import Path
 
 from .common import Parser, fail
@@ -15,6 +17,50 @@ def scenarios_command() -> int:
     width = max((len(n) for n, _ in rows), default=0)
     for name, desc in rows:
         print(f"{name:<{width}}  {desc}")
+    return 0
+
+
+COMPILE_HELP = """\
+Compile a scenario's Numba kernels into skyflock's cache (NUMBA_CACHE_DIR, else
+~/.cache/skyflock), or load them if they are there, and fly nothing: the run's loop (what
+'skyflock run' flies) and the agents' kernels (what each process of 'skyflock launch' and
+'skyflock agent' flies). The first run after an install or an upgrade then starts at once
+instead of compiling: on two cores about 2 min for the run's loop, 1.3 min more for the
+agents' kernels; two processes, one with --only run and one with --only agents, compile both
+side by side in about 2 min."""
+
+
+def add_compile_parser(sub) -> None:
+    """``skyflock compile SCENARIO``: its kernels into the cache."""
+    c = sub.add_parser("compile", help="compile a scenario's kernels into the cache, so that "
+                       "its first run or launch starts at once", description=COMPILE_HELP)
+    c.add_argument("scenario", help="a name from 'skyflock scenarios' or a path to a TOML file")
+    c.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a scenario key (repeatable), as for 'skyflock run'")
+    c.add_argument("--only", choices=("run", "agents"), default=None,
+                   help="only the run's loop or only the agents' kernels (default: both)")
+
+
+def compile_command(args: argparse.Namespace) -> int:
+    from ..distributed.launch import warm_kernels
+    from ..jit import CACHE_DIR, HAVE_NUMBA
+    from ..scenarios import ScenarioError, load
+    from ..sim.engine import warm
+
+    parts = [("run", "the run's loop", "run", warm),
+             ("agents", "the agents' kernels", "distributed", warm_kernels)]
+    try:  # with both parts, a key either of them uses is accepted
+        todo = [(what, load(args.scenario, args.overrides, mode=mode if args.only else None), fn)
+                for key, what, mode, fn in parts if args.only in (None, key)]
+    except ScenarioError as exc:
+        return fail(str(exc))
+    if not HAVE_NUMBA:
+        return fail("Numba is not installed: there is nothing to compile (pip install numba)")
+    for what, scenario, fn in todo:
+        t = time.perf_counter()
+        fn(scenario)
+        print(f"{what} of {scenario.name}: ready in {time.perf_counter() - t:.1f} s")
+    print(f"cache: {CACHE_DIR}")
     return 0
 
 
