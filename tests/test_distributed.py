@@ -270,3 +270,54 @@ def test_the_leader_flies_with_its_nice_value(tmp_path: Path) -> None:
     leader = json.loads((out / "agents" / "vehicle-0.json").read_text())
     follower = json.loads((out / "agents" / "vehicle-1.json").read_text())
     assert leader["thread_nice"] == [-5] and follower["thread_nice"] == [own]
+
+
+def test_snapshot_delay_is_checked_before_a_launch() -> None:
+    """dds.snapshot_delay: above 0, below half a control period, and only with
+    dds.tick_phase = "snapshot" and only in agents (one line each, before anything runs)."""
+    from skyflock.scenarios import ScenarioError
+
+    snap = "dds.tick_phase='snapshot'"
+    assert load("paper-fig6", [snap, "dds.snapshot_delay=0.003"], mode="distributed")
+    for over, error in (
+            ([snap, "dds.snapshot_delay=0.005"], r"^dds\.snapshot_delay: must be below half a "
+             r"control period \(0\.005 s at control\.outer_rate = 100 Hz\).*\(got 0\.005\)$"),
+            ([snap, "dds.snapshot_delay=0"], r"^dds\.snapshot_delay: must be a number in \(0,"),
+            (["dds.snapshot_delay=0.003"], r"^dds\.snapshot_delay: does nothing with "
+             r"dds\.tick_phase = 'staggered'")):
+        with pytest.raises(ScenarioError, match=error):
+            load("paper-fig6", over, mode="distributed")
+    with pytest.raises(ScenarioError, match=r"^dds\.snapshot_delay: does nothing with "
+                                            r"'skyflock run'"):
+        load("paper-fig6", [snap, "dds.snapshot_delay=0.003"], mode="run")
+
+
+@pytest.mark.parametrize("loop", ["compiled", "python"])
+def test_snapshot_ticks_read_every_vehicles_state_of_the_same_tick(tmp_path: Path,
+                                                                   loop: str) -> None:
+    """dds.tick_phase = "snapshot": every vehicle ticks on the common grid and each follower
+    reads dds.snapshot_delay after it, so it flies on the leader's state of its own tick
+    (leader age 0 at most ticks: staggered ticks give k/N of a period) and hears its peers'
+    states of that tick: a link's median sample age is the delay, not half a period."""
+    out, delay = tmp_path / "o", 0.003
+    over = ["duration=3", "dds.tick_phase='snapshot'", f"dds.snapshot_delay={delay}",
+            f"dds.agent_loop='{loop}'"]
+    p = subprocess.run([*CMD, "launch", "paper-fig6", "--out", str(out), "--no-plots",
+                        *[a for o in over for a in ("--set", o)]],
+                       capture_output=True, text=True, timeout=240)
+    assert p.returncode in (0, 1), p.stdout + p.stderr
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["exit_status"] == "completed" and m["comms"]["lost"] == 0
+    for vid in (1, 2, 3):
+        agent = json.loads((out / "agents" / f"vehicle-{vid}.json").read_text())
+        assert agent["agent_loop"].startswith(loop) and agent["status"] == "completed"
+        ages = np.load(out / "agents" / f"vehicle-{vid}.npz")["leader_age"]
+        assert np.median(ages) == 0.0 and np.mean(ages == 0.0) > 0.8, ages
+        for j in {0, 1, 2, 3} - {vid}:
+            link = m["comms"]["links"][f"{j}->{vid}"]
+            assert 0.8 * delay <= link["sample_age_p50"] <= delay + 0.002, (j, vid, link)
+    ref = run(load("paper-fig6", ["duration=3"]))
+    data = np.genfromtxt(out / "timeseries.csv", delimiter=",", names=True)
+    pos = np.stack((data["x"], data["y"], data["z"]), axis=1).reshape(-1, 4, 3)
+    n = min(len(pos), len(ref.times))
+    assert np.max(np.linalg.norm(pos[:n] - ref.states[:n, :, 0:3], axis=2)) < 0.1

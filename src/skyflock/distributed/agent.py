@@ -105,6 +105,8 @@ class Agent:
         self.ros2 = (open_bridge(s, [vid], domain_open=True, interface=interface, peers=peers)
                      if s.ros2.enabled else None)
         self.ros2_every = max(1, round(s.control.outer_rate / s.ros2.rate))  # [ticks]
+        # [s] after its tick a follower reads (snapshot: every vehicle has written that tick)
+        self.read_delay = s.dds.snapshot_delay if s.dds.tick_phase == "snapshot" else 0.0
         self.inner = InnerLoop(s, self.state, first_id=vid)  # its gusts and motor faults
         from .launch import warm_kernels
 
@@ -202,7 +204,7 @@ class Agent:
         # a restarted process joins at the current tick (a late first start catches up)
         # staggered: vehicle k ticks k/N of a period after the common grid, so the swarm's
         # processes do not all wake, write and read at the same instant (and each follower
-        # hears the leader's tick before its own)
+        # hears the leader's tick before its own); aligned and snapshot: on the grid
         phase = self.vid / s.vehicles * tick if s.dds.tick_phase == "staggered" else 0.0
         origin = self.start_at + phase
         k0 = max(0, math.ceil((time.time() - origin) / tick)) if self.join else 0
@@ -261,6 +263,10 @@ class Agent:
             if self.ros2 is not None and k % self.ros2_every == 0:
                 self.ros2.publish(now, [self.vid], self.state, [int(self.mode)])
             c1 = clock()
+            if self.read_delay and self.ep.reader is not None:  # snapshot: not a tick's work
+                self._sleep_until(due + self.read_delay)
+                w = clock()
+                now, c0, c1 = time.time(), c0 + w - c1, w
             view = self._receive(now, due)
             if self.leader_link is not None:
                 self._take_role(t, self.leader_link.should_lead(now, self.leading))

@@ -100,6 +100,7 @@ class Plan(NamedTuple):
     old_writer: int  # after a move, the last home's writer, written to for GRACE (-1: none)
     old_until: float  # [s] on the monotonic clock: when it goes
     repeats_until: float  # [s] on the monotonic clock: until when repeats are dropped
+    read_delay: float  # [s] after its tick a follower reads (0: right after its write)
 
 
 class Io(NamedTuple):
@@ -180,7 +181,7 @@ def warm(s: Any) -> None:
     cmd = (prm, user_formation_law(s)[1], (g.lost, g.hold_pos, g._modes, g._spent),
            np.zeros((1, 9)), np.zeros((1, 3)), inner.yaw)
     pl = Plan(0.0, 0.01, 1, 0, 1, 1, 0.5, 0.0, 1, 0, -1, 0, 0.0, False, False, False, 1.0, -1,
-              -1, 0.0, 0.0)
+              -1, 0.0, 0.0, 0.0)
     rows = np.zeros(1, VEHICLE_C_DTYPE)
     io = Io(rows, rows.copy(), np.zeros(1, SAMPLE_INFO_DTYPE), 0, rows.copy(),
             np.zeros(1, np.uint64), np.zeros(4, np.int64), np.zeros(2, np.int64),
@@ -467,6 +468,10 @@ def fly(k, pl, io, recv, cmd, ip, ib, rate_user, rec, counters, handback_at):
                         pl.reader < 0, tally):
             return WRITE_FAILED, k
         c1 = clock_now(scratch, CLOCK_MONOTONIC)
+        if pl.reader >= 0 and pl.read_delay > 0.0:  # snapshot: the wait is not a tick's work
+            _sleep_until(scratch, due + pl.read_delay)  # a signal: read now, stop next tick
+            now, w = clock_now(scratch, CLOCK_REALTIME), clock_now(scratch, CLOCK_MONOTONIC)
+            c0, c1 = c0 + w - c1, w
         if pl.reader >= 0:
             scratch[2] = 0
             if dds_read_status(pl.reader, scratch[2:].ctypes.data, pl.status_mask) == 0:

@@ -180,7 +180,7 @@ class LoopDriver:
             "battery" in a.recorder.rec, cells is not None and cells.home is not None,
             float(cells.size) if cells is not None else 1.0, old,
             int(self.leaving.handle) if self.leaving is not None else -1, float(old_until),
-            float(until) if until > time.monotonic() else 0.0)
+            float(until) if until > time.monotonic() else 0.0, float(a.read_delay))
 
     def _io(self) -> flight.Io:
         a = self.agent

@@ -124,6 +124,11 @@ def _check_rates(s: Scenario) -> None:
         raise ScenarioError(f"output.mcap_rate: must divide output.record_rate "
                             f"({o.record_rate:g} Hz) ({_nearest(o.record_rate, o.mcap_rate)} "
                             f"do) (got {o.mcap_rate:g})")
+    tick = 1.0 / s.control.outer_rate
+    if s.dds.tick_phase == "snapshot" and not s.dds.snapshot_delay < 0.5 * tick:
+        raise ScenarioError(f"dds.snapshot_delay: must be below half a control period "
+                            f"({0.5 * tick:g} s at control.outer_rate = {s.control.outer_rate:g}"
+                            f" Hz): the tick's work follows it (got {s.dds.snapshot_delay:g})")
     period = 1.0 / s.output.record_rate
     if not math.isclose(s.duration / period, round(s.duration / period), abs_tol=1e-6):
         raise ScenarioError(f"duration: must be a whole number of record periods (1/"

@@ -93,8 +93,10 @@ class DdsParams:
     future_tolerance: float = 0.5  # [s] samples stamped further ahead are rejected
     security: str = "none"  # none | dds-security (OMG DDS Security 1.1; needs 'make secure-setup')
     pki_dir: str = ""  # with dds-security: the folder 'skyflock pki init' wrote
-    # agents: staggered (vehicle k ticks k/N of a period late) | aligned
+    # agents: staggered (vehicle k ticks k/N of a period late) | aligned | snapshot (aligned,
+    # and each follower reads snapshot_delay after the tick: every vehicle's state of it)
     tick_phase: str = "staggered"
+    snapshot_delay: float = 0.002  # [s] with tick_phase = "snapshot": the tick to the read
     # agents: all (every follower reads every vehicle) | cells (the leader and the vehicles
     # in the grid cells around its own: DDS partitions, comms/cells.py)
     neighbourhood: str = "all"

@@ -34,8 +34,8 @@ LEADER_KEYS = {  # what each built-in leader path reads (yaw_deg: every vehicle,
     "goal": {"start", "ramp"},
 }
 # agents' features
-DISTRIBUTED_ONLY = ("failover.", "dds.tick_phase", "dds.neighbourhood", "dds.agent_loop",
-                    "dds.leader_nice")
+DISTRIBUTED_ONLY = ("failover.", "dds.tick_phase", "dds.snapshot_delay", "dds.neighbourhood",
+                    "dds.agent_loop", "dds.leader_nice")
 IDEAL_RUN = "transport = 'ideal' in 'skyflock run' (no DDS in the loop)"
 
 
@@ -131,6 +131,8 @@ def _detail_unused(s: Scenario, key: str) -> str | None:
         return "output.mcap = false (no run.mcap)"
     if key == "output.mcap_rate" and s.output.timeseries == "none":
         return "output.timeseries = 'none' (no run.mcap)"
+    if key == "dds.snapshot_delay" and s.dds.tick_phase != "snapshot":
+        return f"dds.tick_phase = {s.dds.tick_phase!r} (a follower reads right after its write)"
     if key == "ground.height" and not s.ground.enabled:
         return "ground.enabled = false"
     if (key == "initial.jitter" and s.initial.layout == "random"
