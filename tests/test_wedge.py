@@ -17,6 +17,7 @@ from skyflock.formation.potentials import (
 )
 from skyflock.metrics.geometry import radius_errors
 from skyflock.scenarios import ScenarioError, load
+from skyflock.scenarios.unused import UnusedSetting
 from skyflock.sim.engine import simulate
 
 pytestmark = pytest.mark.parallel  # no DDS, no wall-clock timing
@@ -73,7 +74,9 @@ def test_follower_at_its_slot_with_the_leader_velocity_feels_only_the_leader_acc
 
 def test_wedge_geometry_is_checked_on_loading() -> None:
     """Slots closer than the spacing are a one-line error naming the key and the bound."""
-    with pytest.raises(ScenarioError, match=r"formation\.wedge_angle_deg: the first pair"):
+    # the file's start is said to be too small for the override's wider wedge, then refused
+    with (pytest.warns(UnusedSetting, match=r"^initial\.radius \(from the scenario file\)"),
+          pytest.raises(ScenarioError, match=r"formation\.wedge_angle_deg: the first pair")):
         load("wedge-line", ["formation.wedge_angle_deg=10"])
     with pytest.raises(ScenarioError, match=r"formation\.radius: the wedge's slots"):
         load("wedge-line", ["formation.radius=1.5"])
