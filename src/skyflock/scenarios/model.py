@@ -96,7 +96,7 @@ class DdsParams:
     # agents: staggered (vehicle k ticks k/N of a period late) | aligned | snapshot (aligned,
     # and each follower reads snapshot_delay after the tick: every vehicle's state of it)
     tick_phase: str = "staggered"
-    snapshot_delay: float = 0.002  # [s] with tick_phase = "snapshot": the tick to the read
+    snapshot_delay: float = 0.003  # [s] with tick_phase = "snapshot": the tick to the read
     # agents: all (every follower reads every vehicle) | cells (the leader and the vehicles
     # in the grid cells around its own: DDS partitions, comms/cells.py)
     neighbourhood: str = "all"
