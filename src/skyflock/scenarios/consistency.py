@@ -46,6 +46,7 @@ def check_consistency(s: Scenario) -> None:
     _check_security(s)
     _check_vehicle(s)
     _check_rates(s)
+    _check_snapshot(s)
     _check_user_laws(s)
     _check_shape(s)
     _check_start(s)
@@ -124,16 +125,20 @@ def _check_rates(s: Scenario) -> None:
         raise ScenarioError(f"output.mcap_rate: must divide output.record_rate "
                             f"({o.record_rate:g} Hz) ({_nearest(o.record_rate, o.mcap_rate)} "
                             f"do) (got {o.mcap_rate:g})")
-    tick = 1.0 / s.control.outer_rate
-    if s.dds.tick_phase == "snapshot" and not s.dds.snapshot_delay < 0.5 * tick:
-        raise ScenarioError(f"dds.snapshot_delay: must be below half a control period "
-                            f"({0.5 * tick:g} s at control.outer_rate = {s.control.outer_rate:g}"
-                            f" Hz): the tick's work follows it (got {s.dds.snapshot_delay:g})")
     period = 1.0 / s.output.record_rate
     if not math.isclose(s.duration / period, round(s.duration / period), abs_tol=1e-6):
         raise ScenarioError(f"duration: must be a whole number of record periods (1/"
                             f"output.record_rate = {period:g} s) so the run's end is recorded "
                             f"(got {s.duration:g})")
+
+
+def _check_snapshot(s: Scenario) -> None:
+    """With snapshot ticks, a follower's read leaves at least half a period for its work."""
+    tick = 1.0 / s.control.outer_rate
+    if s.dds.tick_phase == "snapshot" and not s.dds.snapshot_delay < 0.5 * tick:
+        raise ScenarioError(f"dds.snapshot_delay: must be below half a control period "
+                            f"({0.5 * tick:g} s at control.outer_rate = {s.control.outer_rate:g}"
+                            f" Hz): the tick's work follows it (got {s.dds.snapshot_delay:g})")
 
 
 def _nearest(rate: float, want: float) -> str:
